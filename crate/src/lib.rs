@@ -18,6 +18,8 @@
 //! - [`render`]: a z-buffer rasteriser for depth maps and visibility masks;
 //! - [`synth`]: synthetic training and test data (rendered depth pairs, ModelNet protocol, corpus);
 //! - [`registration`], [`classical`]: the shared result type; ICP, FPFH, RANSAC, FGR, TEASER++;
+//! - [`net`]: BPNet on burn (current-statistics batch norm, DGCNN, transformer, Sinkhorn with
+//!   an outlier bin, hard selection, NLL loss, weights);
 //! - [`eval`]: pose-error metrics.
 
 pub mod camera;
@@ -29,11 +31,15 @@ pub mod io;
 pub mod kabsch;
 pub mod knn;
 pub mod mesh;
+#[cfg(feature = "net")]
+pub mod net;
 pub mod prep;
 pub mod register;
 pub mod registration;
 pub mod render;
 pub mod synth;
+#[cfg(feature = "net")]
+pub mod train;
 pub mod transform;
 
 #[cfg(target_arch = "wasm32")]

@@ -17,6 +17,8 @@
 //! land; nothing falls back silently to another method.
 
 pub mod bop;
+// The CLI's library side loads network weights for `--method bpnet`.
+#[cfg(feature = "net")]
 pub mod cli;
 mod dispatch;
 mod method;
@@ -88,6 +90,9 @@ pub enum RegisterError {
     Ransac(#[from] RansacError),
     #[error(transparent)]
     Teaser(#[from] TeaserError),
+    /// The learned method failed (preparation, forward pass, or too few selected matches).
+    #[error("{method}: {message}")]
+    Net { method: Method, message: String },
 }
 
 /// What [`register`] found.
@@ -131,10 +136,40 @@ pub fn register_timed(
     opts: &RegisterOptions,
     clock: &mut dyn FnMut() -> f64,
 ) -> Result<Registered, RegisterError> {
+    register_with(model, target, opts, None, clock)
+}
+
+/// A learned network for [`register_with`]: BPNet and the device it runs on.
+#[cfg(feature = "net")]
+#[derive(Clone, Copy)]
+pub struct NetRef<'a> {
+    pub net: &'a crate::net::Bpnet,
+    pub device: &'a burn::tensor::Device,
+    /// Guideline-5 preparation of the network's input (normalised units).
+    pub prepare: &'a crate::prep::PrepareConfig,
+}
+
+#[cfg(not(feature = "net"))]
+#[derive(Clone, Copy)]
+pub struct NetRef<'a>(std::marker::PhantomData<&'a ()>);
+
+/// [`register_timed`] with a network for the learned methods (`bpnet`). Without one, the
+/// learned methods answer [`RegisterError::MethodUnavailable`].
+pub fn register_with(
+    model: &PointCloud,
+    target: &PointCloud,
+    opts: &RegisterOptions,
+    net: Option<NetRef<'_>>,
+    clock: &mut dyn FnMut() -> f64,
+) -> Result<Registered, RegisterError> {
     let t0 = clock();
     let p = prepare(model, target, opts)?;
     let t1 = clock();
-    let mut result = dispatch::run(&p, opts)?;
+    let mut result = match (opts.method, net) {
+        #[cfg(feature = "net")]
+        (Method::Bpnet, Some(n)) => dispatch::run_net(model, target, &p, n)?,
+        _ => dispatch::run(&p, opts)?,
+    };
     let t2 = clock();
     result.time_ms = t2 - t1;
     let refined = match opts.refine {

@@ -30,7 +30,7 @@ pub struct RegistrationResult {
 }
 
 /// Inlier statistics of a transform: the inputs of [`RegistrationResult`]'s last fields.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct InlierStats {
     pub inliers: usize,
     pub fitness: f32,

@@ -12,8 +12,15 @@
 //! `realreg register --model MESH (--target CLOUD | --depth D.png --camera K.json [--mask
 //! M.png] | --bop ROOT --scene S --im I --obj O) [--init POSE.json] --method NAME [--refine
 //! icp] [--voxel V] [--max-corr D] [--iters N] [--seed K] [--repeat N] --json` registers a
-//! model to an observation and prints the pose as JSON (`register_cmd`, `realreg::register::cli`).
+//! model to an observation and prints the pose as JSON (`register_cmd`, `realreg::register::cli`);
+//! `--method bpnet [--weights W.rrw]` runs the network.
+//!
+//! `realreg train --out DIR [--size small|reference] [--iterations N] [--batch B] …` trains
+//! BPNet on rendered pairs, resuming from `DIR/checkpoint` (`net_cmd`, `realreg::train::run`);
+//! `realreg bench net --preset bpnet --size small|reference --json` times one forward pass.
 
+#[path = "realreg/net_cmd.rs"]
+mod net_cmd;
 #[path = "realreg/register_cmd.rs"]
 mod register_cmd;
 
@@ -45,6 +52,17 @@ enum Command {
     Synth(SynthCliArgs),
     /// Register a model mesh to an observation; print the pose (BOP names) as JSON.
     Register(register_cmd::RegisterCliArgs),
+    /// Train BPNet on rendered pairs (checkpoints, resume, log.jsonl in --out).
+    Train(net_cmd::TrainArgs),
+    /// Benchmarks: `bench net` (forward time, FLOPs, parameters, peak memory).
+    #[command(subcommand)]
+    Bench(BenchCommand),
+}
+
+#[derive(Subcommand)]
+enum BenchCommand {
+    /// One forward pass of the network on 1024 source / 768 target points.
+    Net(net_cmd::BenchNetArgs),
 }
 
 #[derive(Args)]
@@ -101,6 +119,8 @@ fn main() -> ExitCode {
         Command::BopCheck(args) => bop_check(&args),
         Command::Synth(args) => synth(&args),
         Command::Register(args) => register_cmd::register(&args),
+        Command::Train(args) => net_cmd::train(&args),
+        Command::Bench(BenchCommand::Net(args)) => net_cmd::bench_net(&args),
     };
     match result {
         Ok(true) => ExitCode::SUCCESS,

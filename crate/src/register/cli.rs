@@ -11,7 +11,7 @@ use std::path::{Path, PathBuf};
 use serde_json::{Map, Value, json};
 
 use super::pose_json::{parse_camera, parse_pose, result_json};
-use super::{Method, Refine, RegisterOptions, Registered, register_timed};
+use super::{Method, Refine, RegisterOptions, Registered, register_with};
 use crate::cloud::PointCloud;
 use crate::depth::{BackprojectOptions, depth_to_points, median};
 use crate::eval::{evaluate_pose, model_diameter};
@@ -57,6 +57,9 @@ pub struct RegisterArgs {
     pub seed: u64,
     /// Registrations to time (≥ 1); the report has the median times.
     pub repeat: usize,
+    /// Network weights of the learned methods (default: the bundled
+    /// [`crate::net::weights::default_path`]).
+    pub weights: Option<PathBuf>,
 }
 
 /// Loads, registers and reports. `clock` returns milliseconds (natively from `Instant`).
@@ -79,11 +82,22 @@ pub fn run(args: &RegisterArgs, clock: &mut dyn FnMut() -> f64) -> Result<Value,
         seed: args.seed,
         init,
     };
+    let net = load_net(args)?;
+    let prepare = crate::prep::PrepareConfig {
+        seed: args.seed,
+        ..Default::default()
+    };
+    let device = crate::net::cpu();
+    let net_ref = net.as_ref().map(|(n, _)| super::NetRef {
+        net: n,
+        device: &device,
+        prepare: &prepare,
+    });
     let (mut total, mut stage, mut fine) = (Vec::new(), Vec::new(), Vec::new());
     let mut last: Option<Registered> = None;
     for _ in 0..args.repeat.max(1) {
         let t0 = clock();
-        let r = register_timed(&model, &target, &opts, clock).map_err(|e| e.to_string())?;
+        let r = register_with(&model, &target, &opts, net_ref, clock).map_err(|e| e.to_string())?;
         total.push(clock() - t0);
         stage.push(r.result.time_ms);
         fine.push(r.refined.as_ref().map_or(0.0, |f| f.time_ms));
@@ -96,6 +110,9 @@ pub fn run(args: &RegisterArgs, clock: &mut dyn FnMut() -> f64) -> Result<Value,
     out.insert("method".into(), json!(args.method.name()));
     out.insert("refine".into(), json!(args.refine.map(|r| r.to_string())));
     out.insert("repeat".into(), json!(args.repeat.max(1)));
+    if let Some((_, path)) = &net {
+        out.insert("weights".into(), json!(path.display().to_string()));
+    }
     out.insert("voxel_size".into(), json!(r.voxel_size));
     out.insert(
         "max_correspondence_distance".into(),
@@ -122,6 +139,20 @@ pub fn run(args: &RegisterArgs, clock: &mut dyn FnMut() -> f64) -> Result<Value,
         out.insert("gt".into(), Value::Object(g));
     }
     Ok(Value::Object(out))
+}
+
+/// The network of a learned method, with the path it came from.
+fn load_net(args: &RegisterArgs) -> Result<Option<(crate::net::Bpnet, PathBuf)>, String> {
+    if args.method != Method::Bpnet {
+        return Ok(None);
+    }
+    let path = args
+        .weights
+        .clone()
+        .unwrap_or_else(crate::net::weights::default_path);
+    let (net, _) = crate::net::weights::load(&path, None, &crate::net::cpu())
+        .map_err(|e| format!("{e} (weights {})", path.display()))?;
+    Ok(Some((net, path)))
 }
 
 /// The ground truth of a BOP target: pose, diameter (models_info or computed), symmetry.

@@ -92,13 +92,16 @@ pub(super) fn run(
                 s.gnc_iterations,
             ))
         }
-        m @ (Method::Bpnet | Method::Dcp | Method::Prnet | Method::Idam) => {
-            Err(RegisterError::MethodUnavailable {
-                method: m,
-                reason: "the learned methods come with a later issue (no network weights yet)"
-                    .to_owned(),
-            })
-        }
+        Method::Bpnet => Err(RegisterError::MethodUnavailable {
+            method: Method::Bpnet,
+            reason: "it needs network weights (CLI: --weights; library: register_with and a \
+                     loaded network)"
+                .to_owned(),
+        }),
+        m @ (Method::Dcp | Method::Prnet | Method::Idam) => Err(RegisterError::MethodUnavailable {
+            method: m,
+            reason: "the learned baselines come with a later issue".to_owned(),
+        }),
     }
 }
 
@@ -117,4 +120,33 @@ fn centroid_alignment(p: &Prepared) -> RigidTransform {
         (Some(m), Some(t)) => RigidTransform::from_translation(t - m),
         _ => RigidTransform::IDENTITY,
     }
+}
+
+/// BPNet on the raw clouds (it prepares them itself: guidelines 1 and 5); the inlier
+/// statistics on the prepared (voxelised) clouds, at the ICP distance.
+#[cfg(feature = "net")]
+pub(super) fn run_net(
+    model: &crate::cloud::PointCloud,
+    target: &crate::cloud::PointCloud,
+    p: &Prepared,
+    n: super::NetRef<'_>,
+) -> Result<RegistrationResult, RegisterError> {
+    let est =
+        crate::net::register::estimate(n.net, model, target, n.prepare, n.device).map_err(|e| {
+            RegisterError::Net {
+                method: Method::Bpnet,
+                message: e.to_string(),
+            }
+        })?;
+    Ok(net_result(p, est.camera_from_model))
+}
+
+/// The shared result of a learned method's pose.
+#[cfg(feature = "net")]
+pub(crate) fn net_result(p: &Prepared, camera_from_model: RigidTransform) -> RegistrationResult {
+    let stats = match KdIndex::build(&p.target.points) {
+        Ok(index) => inlier_stats(&p.model.points, &index, &camera_from_model, p.icp_distance),
+        Err(_) => Default::default(),
+    };
+    RegistrationResult::from_transform(camera_from_model, stats, true, 1)
 }

@@ -177,6 +177,7 @@ fn cli_run_reports_bop_names_and_gt_errors() {
         iters: Some(30),
         seed: 0,
         repeat: 2,
+        weights: None,
     };
     let mut t = 0.0;
     let out = run(&args, &mut || {

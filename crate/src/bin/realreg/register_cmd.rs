@@ -7,7 +7,7 @@
 //!     | --depth D.png --camera K.json [--mask M.png]
 //!     | --bop ROOT --scene S --im I --obj O )
 //!     [--init POSE.json] --method icp|icp-plane|fgr|ransac|teaser|bpnet|dcp|prnet|idam
-//!     [--refine icp] [--voxel V] [--max-corr D] [--iters N] [--seed K] [--repeat N] --json
+//!     [--weights W.rrw] [--refine icp] [--voxel V] [--max-corr D] [--iters N] [--seed K] [--repeat N] --json
 //! ```
 
 use std::path::PathBuf;
@@ -48,6 +48,10 @@ pub struct RegisterCliArgs {
     /// icp|icp-plane|fgr|ransac|teaser|bpnet|dcp|prnet|idam
     #[arg(long)]
     method: String,
+    /// Network weights of --method bpnet (default: the bundled crate/weights/bpnet-small.rrw
+    /// or $REALREG_WEIGHTS).
+    #[arg(long)]
+    weights: Option<PathBuf>,
     /// Refinement after the method: icp.
     #[arg(long)]
     refine: Option<String>,
@@ -102,6 +106,7 @@ pub fn register(args: &RegisterCliArgs) -> Result<bool, String> {
         iters: args.iters,
         seed: args.seed,
         repeat: args.repeat,
+        weights: args.weights.clone(),
     };
     let start = Instant::now();
     let report = run(&lib_args, &mut || start.elapsed().as_secs_f64() * 1e3)?;

@@ -1,0 +1,250 @@
+//! The network's configuration: sizes, the ablation switches, and the two named presets.
+
+use serde::{Deserialize, Serialize};
+
+/// How batch norm normalises (guideline 2).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum BnMode {
+    /// Statistics of the batch being normalised, in training and in inference (the paper's
+    /// guideline; PyTorch `track_running_stats=False`).
+    Current,
+    /// The usual behaviour: batch statistics while training (updating running averages),
+    /// running averages at inference. Kept for the ablation.
+    Running,
+}
+
+/// How the score map becomes matching probabilities.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Matcher {
+    /// DCP's row softmax over target points (no outlier bin).
+    Softmax,
+    /// Log-domain Sinkhorn with an outlier row and column (BPNet).
+    Sinkhorn,
+}
+
+/// How correspondences are chosen from the matching probabilities before Kabsch.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Selection {
+    /// Soft correspondences (probability-weighted target points) and weighted SVD (DCP,
+    /// RPM-Net).
+    Weighted,
+    /// Per target column, the arg-max row (bin included); kept when not the bin and above a
+    /// threshold; plain Kabsch on the kept pairs (BPNet).
+    Hard,
+}
+
+/// The named sizes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum NetSize {
+    /// The paper's network: DGCNN 64-64-128-256, d = 512, FF 1024.
+    Reference,
+    /// For the browser and CPU training: about 1/10 of the reference FLOPs.
+    Small,
+    /// Anything else (sizes set by hand).
+    Custom,
+}
+
+impl NetSize {
+    pub fn name(self) -> &'static str {
+        match self {
+            NetSize::Reference => "reference",
+            NetSize::Small => "small",
+            NetSize::Custom => "custom",
+        }
+    }
+}
+
+/// Log-domain Sinkhorn settings (the reference's `optimal_transport_layer`).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SinkhornConfig {
+    /// Iterations (50).
+    pub iterations: usize,
+    /// Entropic temperature λ: scores are divided by it and the log-marginals multiplied by it
+    /// (0.5).
+    pub lambda: f32,
+    /// The fixed score of every outlier-bin entry (0.01; not divided by λ, as the reference).
+    pub bin_score: f32,
+}
+
+impl Default for SinkhornConfig {
+    fn default() -> Self {
+        SinkhornConfig {
+            iterations: 50,
+            lambda: 0.5,
+            bin_score: 0.01,
+        }
+    }
+}
+
+/// BPNet's configuration. `Default` is [`BpnetConfig::small`].
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct BpnetConfig {
+    /// Which preset these sizes came from (recorded in weight headers).
+    pub size: NetSize,
+    /// Neighbours of the static k-NN graph on xyz (20).
+    pub k: usize,
+    /// Output channels of DGCNN's four edge convolutions (reference 64, 64, 128, 256).
+    pub edge_channels: [usize; 4],
+    /// Embedding width `d` after the concatenation (reference 512).
+    pub emb_dims: usize,
+    /// Attention heads (4); must divide `emb_dims`.
+    pub heads: usize,
+    /// Hidden width of the transformer's feed-forward (reference 1024 = 2d).
+    pub ff_dims: usize,
+    pub bn: BnMode,
+    pub matcher: Matcher,
+    pub selection: Selection,
+    pub sinkhorn: SinkhornConfig,
+    /// Hard selection keeps a column whose best probability exceeds this (0.02).
+    pub hard_threshold: f32,
+    /// Batch-norm epsilon (1e-5, PyTorch's).
+    pub bn_eps: f64,
+    /// Running-statistics momentum (0.1) for [`BnMode::Running`].
+    pub bn_momentum: f64,
+}
+
+impl Default for BpnetConfig {
+    fn default() -> Self {
+        Self::small()
+    }
+}
+
+impl BpnetConfig {
+    /// The paper's sizes (`Dangzheng/MatchNorm_release`): ~34 GFLOPs per 1024/768 pair.
+    pub fn reference() -> Self {
+        BpnetConfig {
+            size: NetSize::Reference,
+            k: 20,
+            edge_channels: [64, 64, 128, 256],
+            emb_dims: 512,
+            heads: 4,
+            ff_dims: 1024,
+            bn: BnMode::Current,
+            matcher: Matcher::Sinkhorn,
+            selection: Selection::Hard,
+            sinkhorn: SinkhornConfig::default(),
+            hard_threshold: 0.02,
+            bn_eps: 1e-5,
+            bn_momentum: 0.1,
+        }
+    }
+
+    /// The browser / CPU-training size: DGCNN 32-32-32-64, d = 96, FF 192 — 3.4 GFLOPs per
+    /// 1024/768 pair with Sinkhorn, 1/10.1 of the reference (chosen by measurement:
+    /// `BENCHMARKS.md`).
+    pub fn small() -> Self {
+        BpnetConfig {
+            size: NetSize::Small,
+            edge_channels: [32, 32, 32, 64],
+            emb_dims: 96,
+            ff_dims: 192,
+            ..Self::reference()
+        }
+    }
+
+    /// A preset by name (`reference` | `small`).
+    pub fn preset(name: &str) -> Option<Self> {
+        match name {
+            "reference" => Some(Self::reference()),
+            "small" => Some(Self::small()),
+            _ => None,
+        }
+    }
+
+    /// Width of DGCNN's concatenated per-layer maxima.
+    pub fn concat_dims(&self) -> usize {
+        self.edge_channels.iter().sum()
+    }
+
+    /// Checks the sizes make a network.
+    pub fn validate(&self) -> Result<(), String> {
+        if self.k == 0 {
+            return Err("k must be at least 1".into());
+        }
+        if self.edge_channels.contains(&0) || self.emb_dims == 0 || self.ff_dims == 0 {
+            return Err("channel counts must be positive".into());
+        }
+        if self.heads == 0 || self.emb_dims % self.heads != 0 {
+            return Err(format!(
+                "heads ({}) must divide emb_dims ({})",
+                self.heads, self.emb_dims
+            ));
+        }
+        let s = &self.sinkhorn;
+        if s.iterations == 0
+            || !(s.lambda.is_finite() && s.lambda > 0.0)
+            || !s.bin_score.is_finite()
+        {
+            return Err(
+                "sinkhorn needs iterations > 0, a positive lambda and a finite bin score".into(),
+            );
+        }
+        if !(0.0..1.0).contains(&self.hard_threshold) {
+            return Err("hard_threshold must be in [0, 1)".into());
+        }
+        Ok(())
+    }
+
+    /// Floating-point operations (2 per multiply-add) of one forward pass on `n` source and
+    /// `m` target points, counting the matrix products (edge convolutions, projections,
+    /// attention, feed-forward, score map) and 4 per entry per Sinkhorn half-iteration.
+    pub fn flops(&self, n: usize, m: usize) -> f64 {
+        let (d, ff, k) = (self.emb_dims as f64, self.ff_dims as f64, self.k as f64);
+        let mut macs = 0.0;
+        for p in [n as f64, m as f64] {
+            let mut c_in = 6.0;
+            let mut edge = 0.0;
+            for &c in &self.edge_channels {
+                edge += c_in * c as f64;
+                c_in = c as f64;
+            }
+            macs += edge * k * p + self.concat_dims() as f64 * d * p;
+        }
+        // One direction: encoder over `x` (memory), decoder over `y`.
+        let direction = |x: f64, y: f64| {
+            let encoder = 4.0 * d * d * x + 2.0 * x * x * d + 2.0 * d * ff * x;
+            let decoder = 4.0 * d * d * y
+                + 2.0 * y * y * d
+                + 2.0 * d * d * y
+                + 2.0 * d * d * x
+                + 2.0 * y * x * d
+                + 2.0 * d * ff * y;
+            encoder + decoder
+        };
+        let (nf, mf) = (n as f64, m as f64);
+        macs += direction(nf, mf) + direction(mf, nf);
+        macs += nf * mf * d;
+        let matcher = match self.matcher {
+            Matcher::Sinkhorn => 8.0 * self.sinkhorn.iterations as f64 * (nf + 1.0) * (mf + 1.0),
+            Matcher::Softmax => 4.0 * nf * mf,
+        };
+        2.0 * macs + matcher
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn small_is_about_a_tenth_of_the_reference() {
+        let r = BpnetConfig::reference().flops(1024, 768);
+        let s = BpnetConfig::small().flops(1024, 768);
+        assert!((33e9..35e9).contains(&r), "reference {r}");
+        assert!(r / s >= 10.0, "ratio {}", r / s);
+    }
+
+    #[test]
+    fn validation_names_the_problem() {
+        let mut c = BpnetConfig::small();
+        c.heads = 5;
+        assert!(c.validate().unwrap_err().contains("heads"));
+        assert!(BpnetConfig::reference().validate().is_ok());
+        assert_eq!(BpnetConfig::preset("small"), Some(BpnetConfig::small()));
+        assert_eq!(BpnetConfig::preset("huge"), None);
+    }
+}

@@ -1,0 +1,89 @@
+//! The cross-platform check: a committed tiny network and its native forward output, which
+//! the same code must reproduce natively and in wasm under node (to 1e-4).
+//!
+//! Regenerate (natively) with `REALREG_WRITE_FIXTURES=1 cargo test -p realreg net::fixture`.
+
+use burn::tensor::Device;
+use glam::Vec3;
+
+use super::{Bpnet, BpnetConfig, NetSize, weights};
+
+pub const WEIGHTS: &[u8] = include_bytes!("fixtures/tiny.rrw");
+pub const EXPECTED: &str = include_str!("fixtures/tiny_forward.json");
+
+pub fn tiny_config() -> BpnetConfig {
+    BpnetConfig {
+        size: NetSize::Custom,
+        k: 8,
+        edge_channels: [8, 8, 16, 16],
+        emb_dims: 16,
+        heads: 4,
+        ff_dims: 32,
+        ..BpnetConfig::small()
+    }
+}
+
+pub fn inputs() -> (Vec<Vec3>, Vec<Vec3>) {
+    let cloud = |n: usize, phase: f32| -> Vec<Vec3> {
+        (0..n)
+            .map(|i| {
+                let f = i as f32 * 0.37 + phase;
+                Vec3::new(f.sin(), (f * 1.7).cos(), (f * 0.3).sin() * 0.5)
+            })
+            .collect()
+    };
+    (cloud(40, 0.0), cloud(28, 1.0))
+}
+
+/// The forward output (log probabilities, flattened) of `net` on [`inputs`].
+pub fn forward(net: &Bpnet, device: &Device) -> Vec<f32> {
+    let (s, t) = inputs();
+    let (s, t) = Bpnet::pair_tensors(&s, &t, device);
+    net.forward(s, t)
+        .into_data()
+        .try_to_vec()
+        .expect("f32 output")
+}
+
+/// Largest absolute difference between the committed expectation and this platform's
+/// forward pass with the committed weights.
+pub fn max_deviation(device: &Device) -> f32 {
+    let (net, _) =
+        weights::from_bytes(WEIGHTS, Some(&tiny_config()), device).expect("fixture weights");
+    let expected: Vec<f32> = serde_json::from_str(EXPECTED).expect("fixture json");
+    let got = forward(&net, device);
+    assert_eq!(got.len(), expected.len(), "output size");
+    got.iter()
+        .zip(&expected)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f32::max)
+}
+
+#[cfg(all(test, not(target_arch = "wasm32")))]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn native_forward_matches_the_committed_fixture() {
+        let device = super::super::cpu();
+        if std::env::var_os("REALREG_WRITE_FIXTURES").is_some() {
+            device.seed(2024);
+            let net = Bpnet::new(&tiny_config(), &device).unwrap();
+            let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("src/net/fixtures");
+            std::fs::write(
+                dir.join("tiny.rrw"),
+                weights::to_bytes(&net, Default::default()).unwrap(),
+            )
+            .unwrap();
+            let out = forward(&net, &device);
+            std::fs::write(
+                dir.join("tiny_forward.json"),
+                serde_json::to_string(&out).unwrap(),
+            )
+            .unwrap();
+            return;
+        }
+        let d = max_deviation(&device);
+        assert!(d < 1e-4, "native forward deviates by {d}");
+    }
+}

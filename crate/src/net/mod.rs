@@ -1,0 +1,60 @@
+//! The learned registration network (BPNet) on burn's device-agnostic tensors: the same code
+//! runs on the CPU device (native, wasm, node) and on wgpu/WebGPU.
+//!
+//! The forward reads like the paper — [`dgcnn`] embedding → [`transformer`] → score map →
+//! [`sinkhorn`] (outlier bin) → [`select`] (hard selection) → Kabsch — with the paper's
+//! guidelines as switches in [`config::BpnetConfig`]: batch norm with current statistics
+//! ([`norm`]), the NLL loss ([`loss`]), Sinkhorn vs softmax, hard vs weighted selection.
+//! Tensors are channels-last (`[B, N, C]`); selection and Kabsch run on the host after one
+//! readback. Weights travel as [`weights`] files (a header naming the preset, sizes and a
+//! checksum, then burn's record).
+
+pub mod bpnet;
+pub mod config;
+pub mod dgcnn;
+#[doc(hidden)]
+pub mod fixture;
+pub mod loss;
+pub mod norm;
+pub mod register;
+pub mod select;
+pub mod sinkhorn;
+pub mod transformer;
+pub mod weights;
+
+pub use bpnet::{Bpnet, Prediction};
+pub use config::{BnMode, BpnetConfig, Matcher, NetSize, Selection, SinkhornConfig};
+pub use weights::{WeightsError, WeightsHeader};
+
+use crate::kabsch::KabschError;
+
+#[derive(Debug, thiserror::Error)]
+pub enum NetError {
+    #[error("invalid network configuration: {0}")]
+    Config(String),
+    #[error(
+        "the network needs at least 3 source and 3 target points (got {source_points} and {target_points})"
+    )]
+    TooFewPoints {
+        source_points: usize,
+        target_points: usize,
+    },
+    #[error("input has a non-finite coordinate")]
+    NonFinite,
+    #[error("reading the matching probabilities back failed: {0}")]
+    Readback(String),
+    #[error("no pose from the selected correspondences: {0}")]
+    Pose(#[from] KabschError),
+    #[error(transparent)]
+    Weights(#[from] WeightsError),
+    #[error("preparing the clouds failed: {0}")]
+    Prep(#[from] crate::prep::PrepError),
+}
+
+/// The CPU device every build has.
+pub fn cpu() -> burn::tensor::Device {
+    burn::tensor::Device::flex()
+}
+
+#[cfg(test)]
+mod tests;

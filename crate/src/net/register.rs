@@ -1,0 +1,68 @@
+//! BPNet as a registration method: the paper's preparation (guidelines 1 and 5) inside, the
+//! pose mapped back to the original units.
+
+use burn::tensor::Device;
+
+use super::NetError;
+use super::bpnet::{Bpnet, Prediction};
+use crate::cloud::PointCloud;
+use crate::prep::{PrepareConfig, PreparedPair, prepare_pair};
+use crate::transform::RigidTransform;
+
+/// A pose estimate of the network on one model / observation pair.
+#[derive(Clone, Debug)]
+pub struct NetEstimate {
+    /// `camera_from_model` in the original units.
+    pub camera_from_model: RigidTransform,
+    /// Correspondences that went into Kabsch.
+    pub correspondences: usize,
+    /// The prepared (normalised, fixed-size) clouds the network saw.
+    pub prepared: PreparedPair,
+}
+
+/// Normalises the model into [-1, 1], centres and scales the target with the model's scale,
+/// voxel-downsamples both with one voxel size and subsamples to the configured sizes.
+pub fn prepare_for_net(
+    model: &PointCloud,
+    target: &PointCloud,
+    cfg: &PrepareConfig,
+) -> Result<PreparedPair, NetError> {
+    Ok(prepare_pair(model, target, cfg)?)
+}
+
+fn finish(prepared: PreparedPair, p: Prediction) -> NetEstimate {
+    NetEstimate {
+        camera_from_model: prepared.normalisation.to_original(&p.target_from_source),
+        correspondences: p.correspondences,
+        prepared,
+    }
+}
+
+/// [`prepare_for_net`], the forward pass, selection and Kabsch, and the pose in original
+/// units (CPU device: synchronous readback).
+pub fn estimate(
+    net: &Bpnet,
+    model: &PointCloud,
+    target: &PointCloud,
+    cfg: &PrepareConfig,
+    device: &Device,
+) -> Result<NetEstimate, NetError> {
+    let prepared = prepare_for_net(model, target, cfg)?;
+    let p = net.predict(&prepared.source.points, &prepared.target.points, device)?;
+    Ok(finish(prepared, p))
+}
+
+/// [`estimate`] with an asynchronous readback (WebGPU).
+pub async fn estimate_async(
+    net: &Bpnet,
+    model: &PointCloud,
+    target: &PointCloud,
+    cfg: &PrepareConfig,
+    device: &Device,
+) -> Result<NetEstimate, NetError> {
+    let prepared = prepare_for_net(model, target, cfg)?;
+    let p = net
+        .predict_async(&prepared.source.points, &prepared.target.points, device)
+        .await?;
+    Ok(finish(prepared, p))
+}

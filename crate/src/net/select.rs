@@ -1,0 +1,173 @@
+//! Correspondence selection and the pose (guideline 4), on the host: the probabilities are
+//! read back once (asynchronously on WebGPU) and everything after is plain Rust.
+
+use glam::Vec3;
+
+use crate::kabsch::{KabschError, weighted_kabsch};
+use crate::transform::RigidTransform;
+
+/// Matching probabilities of one pair, row-major: `rows × cols`, where for Sinkhorn the last
+/// row and column are the outlier bin (`rows = N + 1`, `cols = M + 1`) and for the softmax
+/// matcher there is no bin (`N × M`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct MatchProbabilities {
+    pub values: Vec<f32>,
+    pub n: usize,
+    pub m: usize,
+    pub has_bin: bool,
+}
+
+impl MatchProbabilities {
+    pub fn cols(&self) -> usize {
+        self.m + usize::from(self.has_bin)
+    }
+
+    pub fn rows(&self) -> usize {
+        self.n + usize::from(self.has_bin)
+    }
+
+    pub fn get(&self, i: usize, j: usize) -> f32 {
+        self.values[i * self.cols() + j]
+    }
+}
+
+/// One selected correspondence: source row `source`, target column `target`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Match {
+    pub source: usize,
+    pub target: usize,
+    pub probability: f32,
+}
+
+/// BPNet's hard selection: for each target column `j`, the arg-max row over all rows (the bin
+/// row included); kept when it is not the bin and its probability exceeds `threshold`.
+pub fn hard_select(p: &MatchProbabilities, threshold: f32) -> Vec<Match> {
+    let mut out = Vec::new();
+    for j in 0..p.m {
+        let mut best = (0usize, f32::NEG_INFINITY);
+        for i in 0..p.rows() {
+            let v = p.get(i, j);
+            if v > best.1 {
+                best = (i, v);
+            }
+        }
+        let (i, v) = best;
+        if i < p.n && v > threshold {
+            out.push(Match {
+                source: i,
+                target: j,
+                probability: v,
+            });
+        }
+    }
+    out
+}
+
+/// Kabsch on the hard matches: `target_from_source`.
+pub fn pose_from_matches(
+    source: &[Vec3],
+    target: &[Vec3],
+    matches: &[Match],
+) -> Result<RigidTransform, KabschError> {
+    let s: Vec<Vec3> = matches.iter().map(|m| source[m.source]).collect();
+    let t: Vec<Vec3> = matches.iter().map(|m| target[m.target]).collect();
+    weighted_kabsch(&s, &t, None)
+}
+
+/// DCP / RPM-Net's weighted selection: each source point's soft correspondence
+/// `Σ_j P_ij t_j / Σ_j P_ij` (bin excluded), weighted by `Σ_j P_ij`, then weighted Kabsch.
+pub fn weighted_pose(
+    source: &[Vec3],
+    target: &[Vec3],
+    p: &MatchProbabilities,
+) -> Result<RigidTransform, KabschError> {
+    let mut soft = Vec::with_capacity(p.n);
+    let mut weights = Vec::with_capacity(p.n);
+    for i in 0..p.n {
+        let row = &p.values[i * p.cols()..i * p.cols() + p.m];
+        let w: f32 = row.iter().sum();
+        let sum = row
+            .iter()
+            .zip(target)
+            .fold(Vec3::ZERO, |acc, (&pij, &t)| acc + t * pij);
+        soft.push(if w > 0.0 { sum / w } else { Vec3::ZERO });
+        weights.push(w.max(0.0));
+    }
+    weighted_kabsch(&source[..p.n], &soft, Some(&weights))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use glam::Quat;
+
+    fn probs(values: Vec<f32>, n: usize, m: usize) -> MatchProbabilities {
+        MatchProbabilities {
+            values,
+            n,
+            m,
+            has_bin: true,
+        }
+    }
+
+    #[test]
+    fn hard_selection_drops_bin_assigned_and_low_score_columns() {
+        // N = 2, M = 3 (+ bins). Column 0 → row 1 (0.9), column 1 → the bin (0.6),
+        // column 2 → row 0 but only 0.01 < 0.02.
+        #[rustfmt::skip]
+        let p = probs(vec![
+            0.05, 0.1, 0.01, 0.0,
+            0.9,  0.2, 0.005, 0.0,
+            0.05, 0.6, 0.004, 0.0,
+        ], 2, 3);
+        let m = hard_select(&p, 0.02);
+        assert_eq!(
+            m,
+            vec![Match {
+                source: 1,
+                target: 0,
+                probability: 0.9
+            }]
+        );
+        assert_eq!(hard_select(&p, 0.0).len(), 2);
+    }
+
+    fn cloud() -> Vec<Vec3> {
+        (0..12)
+            .map(|i| {
+                let f = i as f32;
+                Vec3::new((f * 0.7).sin(), (f * 1.3).cos(), f * 0.1 - 0.5)
+            })
+            .collect()
+    }
+
+    #[test]
+    fn kabsch_on_the_ground_truth_assignment_recovers_the_pose_exactly() {
+        let source = cloud();
+        let pose = RigidTransform::new(
+            glam::Mat3::from_quat(Quat::from_euler(glam::EulerRot::ZYX, 2.5, -0.7, 1.9)),
+            Vec3::new(0.3, -0.2, 0.9),
+        );
+        // Target: a permutation of the transformed source plus two outliers.
+        let perm: Vec<usize> = (0..12).map(|i| (i * 5) % 12).collect();
+        let mut target: Vec<Vec3> = perm.iter().map(|&i| pose.apply_point(source[i])).collect();
+        target.push(Vec3::splat(9.0));
+        target.push(Vec3::splat(-9.0));
+        let (n, m) = (source.len(), target.len());
+        let mut values = vec![0.0f32; (n + 1) * (m + 1)];
+        for (j, &i) in perm.iter().enumerate() {
+            values[i * (m + 1) + j] = 1.0;
+        }
+        values[n * (m + 1) + 12] = 1.0;
+        values[n * (m + 1) + 13] = 1.0;
+        let p = probs(values, n, m);
+        let matches = hard_select(&p, 0.02);
+        assert_eq!(matches.len(), 12);
+        let est = pose_from_matches(&source, &target, &matches).unwrap();
+        let (dr, dt) = est.difference(&pose);
+        assert!(dr < 1e-2 && dt < 1e-5, "{dr} {dt}");
+        let est = weighted_pose(&source, &target, &p).unwrap();
+        let (dr, dt) = est.difference(&pose);
+        assert!(dr < 1e-2 && dt < 1e-5, "weighted: {dr} {dt}");
+    }
+}

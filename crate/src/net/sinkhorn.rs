@@ -1,0 +1,154 @@
+//! From the score map to matching probabilities: DCP's row softmax and BPNet's log-domain
+//! Sinkhorn with an outlier bin (the reference's `optimal_transport_layer`).
+//!
+//! Sinkhorn, as the reference code: the scores are divided by λ, a bin column and a bin row
+//! of the fixed score `bin_score` (not divided by λ) are appended, and with log-marginals
+//! `log a = log [1, …, 1, N]`, `log b = log [1, …, 1, M]` the potentials are updated
+//! `f = λ·log a − LSE_j(S + g)`, `g = λ·log b − LSE_i(S + f)`; `P = exp(S + f + g)`.
+//! The prescribed marginals are therefore `a^λ` (rows) and `b^λ` (columns). The two totals
+//! (`N + N^λ` and `M + M^λ`) differ when `N ≠ M`, so only the last-updated side — the
+//! columns, one per target point, which is what hard selection reads — is met exactly; for
+//! `N = M` both converge. Every step is a max-shifted log-sum-exp, so scores of any size stay
+//! finite in f32.
+
+use burn::tensor::activation::softmax;
+use burn::tensor::{Device, Tensor, TensorData};
+
+use super::config::SinkhornConfig;
+
+/// `log Σ exp(x)` along `dim` (kept), shifted by the (detached) maximum.
+pub fn logsumexp<const D: usize>(x: Tensor<D>, dim: usize) -> Tensor<D> {
+    let max = x.clone().max_dim(dim).detach();
+    (x - max.clone()).exp().sum_dim(dim).log() + max
+}
+
+/// The scores `[B, N, M]` divided by λ and bordered by the bin: `[B, N + 1, M + 1]`.
+pub fn augment(scores: Tensor<3>, config: &SinkhornConfig) -> Tensor<3> {
+    let [b, n, m] = scores.dims();
+    let device = scores.device();
+    let scaled = scores.div_scalar(config.lambda as f64);
+    let column = Tensor::<3>::full([b, n, 1], config.bin_score, &device);
+    let with_column = Tensor::cat(vec![scaled, column], 2);
+    let row = Tensor::<3>::full([b, 1, m + 1], config.bin_score, &device);
+    Tensor::cat(vec![with_column, row], 1)
+}
+
+/// The log-marginals `λ·log [1, …, 1, count]` of length `len + 1`, as `[1, len + 1]`.
+fn log_marginal(len: usize, count: usize, lambda: f32, device: &Device) -> Tensor<2> {
+    let mut v = vec![0.0f32; len + 1];
+    v[len] = lambda * (count.max(1) as f32).ln();
+    Tensor::from_data(TensorData::new(v, [1, len + 1]), device)
+}
+
+/// Log matching probabilities `[B, N + 1, M + 1]` (last row and column: the outlier bin).
+pub fn log_sinkhorn(scores: Tensor<3>, config: &SinkhornConfig) -> Tensor<3> {
+    let [b, n, m] = scores.dims();
+    let device = scores.device();
+    let s = augment(scores, config);
+    let log_a = log_marginal(n, n, config.lambda, &device).reshape([1, n + 1, 1]);
+    let log_b = log_marginal(m, m, config.lambda, &device).reshape([1, 1, m + 1]);
+    let mut f = Tensor::<3>::zeros([b, n + 1, 1], &device);
+    let mut g = Tensor::<3>::zeros([b, 1, m + 1], &device);
+    for _ in 0..config.iterations {
+        f = log_a.clone() - logsumexp(s.clone() + g, 2);
+        g = log_b.clone() - logsumexp(s.clone() + f.clone(), 1);
+    }
+    s + f + g
+}
+
+/// DCP's matcher: the softmax of each source row over the target points, `[B, N, M]`.
+pub fn row_softmax(scores: Tensor<3>) -> Tensor<3> {
+    softmax(scores, 2)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn device() -> Device {
+        Device::flex()
+    }
+
+    fn scores(b: usize, n: usize, m: usize, scale: f32) -> Tensor<3> {
+        let v: Vec<f32> = (0..b * n * m)
+            .map(|i| (((i * 7919) % 97) as f32 / 48.5 - 1.0) * scale)
+            .collect();
+        Tensor::from_data(TensorData::new(v, [b, n, m]), &device())
+    }
+
+    fn sums(p: &[f32], rows: usize, cols: usize) -> (Vec<f32>, Vec<f32>) {
+        let mut r = vec![0.0; rows];
+        let mut c = vec![0.0; cols];
+        for i in 0..rows {
+            for j in 0..cols {
+                r[i] += p[i * cols + j];
+                c[j] += p[i * cols + j];
+            }
+        }
+        (r, c)
+    }
+
+    #[test]
+    fn column_marginals_are_met_and_square_row_marginals_converge() {
+        let config = SinkhornConfig::default();
+        for (n, m) in [(6, 6), (7, 5)] {
+            let log_p = log_sinkhorn(scores(1, n, m, 3.0), &config);
+            let p: Vec<f32> = log_p.exp().into_data().try_to_vec().unwrap();
+            let (rows, cols) = sums(&p, n + 1, m + 1);
+            // Columns b^λ = [1, …, 1, M^λ]; rows a^λ = [1, …, 1, N^λ].
+            for c in &cols[..m] {
+                assert!((c - 1.0).abs() < 1e-4, "column {c}");
+            }
+            assert!((cols[m] - (m as f32).powf(config.lambda)).abs() < 1e-3);
+            if n == m {
+                for r in &rows[..n] {
+                    assert!((r - 1.0).abs() < 1e-3, "row {r}");
+                }
+                assert!((rows[n] - (n as f32).powf(config.lambda)).abs() < 1e-3);
+            }
+        }
+    }
+
+    #[test]
+    fn hand_computed_one_by_one() {
+        // N = M = 1, λ = 1, bin 0, score 0: a = b = [1, 1]; the 2×2 kernel is all ones and
+        // the balanced plan is 1/2 everywhere.
+        let config = SinkhornConfig {
+            iterations: 200,
+            lambda: 1.0,
+            bin_score: 0.0,
+        };
+        let s = Tensor::<3>::zeros([1, 1, 1], &device());
+        let p: Vec<f32> = log_sinkhorn(s, &config)
+            .exp()
+            .into_data()
+            .try_to_vec()
+            .unwrap();
+        for x in p {
+            assert!((x - 0.5).abs() < 1e-5, "{x}");
+        }
+    }
+
+    #[test]
+    fn huge_scores_stay_finite() {
+        let config = SinkhornConfig::default();
+        for scale in [1e2f32, 1e3, 1e4] {
+            let log_p = log_sinkhorn(scores(2, 9, 7, scale), &config);
+            let v: Vec<f32> = log_p.clone().into_data().try_to_vec().unwrap();
+            assert!(v.iter().all(|x| x.is_finite()), "scale {scale}");
+            let p: Vec<f32> = log_p.exp().into_data().try_to_vec().unwrap();
+            assert!(p.iter().all(|x| x.is_finite() && *x >= 0.0));
+        }
+    }
+
+    #[test]
+    fn softmax_rows_sum_to_one() {
+        let p: Vec<f32> = row_softmax(scores(1, 4, 5, 1e4))
+            .into_data()
+            .try_to_vec()
+            .unwrap();
+        for row in p.chunks(5) {
+            assert!((row.iter().sum::<f32>() - 1.0).abs() < 1e-5);
+        }
+    }
+}

@@ -1,0 +1,180 @@
+//! Whole-network tests: shapes, the overfitting check, weights round trips.
+
+use burn::module::Module;
+use burn::optim::{AdamConfig, GradientsParams};
+use burn::tensor::{Device, Tensor, TensorData};
+use glam::Vec3;
+
+use super::*;
+use crate::synth::{Corpus, PairConfig, PairGenerator};
+
+use super::fixture::tiny_config;
+
+fn points(n: usize, phase: f32) -> Vec<Vec3> {
+    (0..n)
+        .map(|i| {
+            let f = i as f32 * 0.37 + phase;
+            Vec3::new(f.sin(), (f * 1.7).cos(), (f * 0.3).sin() * 0.5)
+        })
+        .collect()
+}
+
+#[test]
+fn forward_shapes_follow_the_matcher() {
+    let device = cpu();
+    let (s, t) = Bpnet::pair_tensors(&points(20, 0.0), &points(14, 1.0), &device);
+    let net = Bpnet::new(&tiny_config(), &device).unwrap();
+    assert_eq!(net.forward(s.clone(), t.clone()).dims(), [1, 21, 15]);
+    let soft = BpnetConfig {
+        matcher: Matcher::Softmax,
+        ..tiny_config()
+    };
+    let net = Bpnet::new(&soft, &device).unwrap();
+    assert_eq!(net.forward(s, t).dims(), [1, 20, 14]);
+}
+
+#[test]
+fn prediction_gives_a_rigid_pose_and_rejects_bad_input() {
+    let device = cpu();
+    let net = Bpnet::new(&tiny_config(), &device).unwrap();
+    let p = net.predict(&points(30, 0.0), &points(20, 0.5), &device);
+    // Random weights may select fewer than 3 pairs; either a pose or a Kabsch error.
+    match p {
+        Ok(p) => {
+            let r = p.target_from_source.rotation;
+            assert!((r.determinant() - 1.0).abs() < 1e-4);
+        }
+        Err(e) => assert!(matches!(e, NetError::Pose(_)), "{e}"),
+    }
+    assert!(matches!(
+        net.predict(&points(2, 0.0), &points(20, 0.5), &device),
+        Err(NetError::TooFewPoints { .. })
+    ));
+    let mut bad = points(10, 0.0);
+    bad[3].x = f32::NAN;
+    assert!(matches!(
+        net.predict(&bad, &points(20, 0.5), &device),
+        Err(NetError::NonFinite)
+    ));
+}
+
+fn batch_tensors(
+    batch: &crate::synth::Batch,
+    device: &Device,
+) -> (Tensor<3>, Tensor<3>, Tensor<3>) {
+    let (b, n, m) = (batch.batch, batch.n, batch.m);
+    let t = |v: &Vec<f32>, shape: [usize; 3]| {
+        Tensor::<3>::from_data(TensorData::new(v.clone(), shape), device)
+    };
+    (
+        t(&batch.source, [b, n, 3]),
+        t(&batch.target, [b, m, 3]),
+        t(&batch.labels, [b, n + 1, m + 1]),
+    )
+}
+
+#[test]
+fn a_few_training_steps_on_one_pair_decrease_the_nll() {
+    let device = cpu().autodiff();
+    device.seed(7);
+    let pair_config = PairConfig {
+        num_source: 64,
+        num_target: 48,
+        surface_samples: 1024,
+        seed: 3,
+        ..PairConfig::default()
+    };
+    let mut generator = PairGenerator::new(Corpus::procedural(), pair_config).unwrap();
+    let batch = generator.next_batch(1).unwrap();
+    let (s, t, labels) = batch_tensors(&batch, &device);
+    let mut net = Bpnet::new(&tiny_config(), &device).unwrap();
+    let mut optim = AdamConfig::new().init();
+    let mut losses = Vec::new();
+    for _ in 0..12 {
+        let loss = loss::nll_loss(net.forward(s.clone(), t.clone()), labels.clone());
+        losses.push(loss.clone().into_scalar::<f32>());
+        let grads = GradientsParams::from_grads(loss.backward(), &net);
+        net = optim.step(1e-2, net, grads);
+    }
+    let (first, last) = (losses[0], *losses.last().unwrap());
+    assert!(losses.iter().all(|l| l.is_finite()), "{losses:?}");
+    assert!(last < 0.8 * first, "NLL did not decrease: {losses:?}");
+    // The trained module works on the plain CPU device too.
+    let valid = net.valid();
+    let plain = cpu();
+    let (s, t) = Bpnet::pair_tensors(&points(20, 0.0), &points(14, 1.0), &plain);
+    assert_eq!(valid.forward(s, t).dims(), [1, 21, 15]);
+}
+
+#[test]
+fn weights_round_trip_and_reject_corruption_and_mismatches() {
+    let device = cpu();
+    device.seed(11);
+    let net = Bpnet::new(&tiny_config(), &device).unwrap();
+    let bytes = weights::to_bytes(&net, Default::default()).unwrap();
+    let (loaded, header) = weights::from_bytes(&bytes, Some(&tiny_config()), &device).unwrap();
+    assert_eq!(header.params, net.num_params());
+    let (s, t) = Bpnet::pair_tensors(&points(20, 0.0), &points(14, 1.0), &device);
+    let a: Vec<f32> = net
+        .forward(s.clone(), t.clone())
+        .into_data()
+        .try_to_vec()
+        .unwrap();
+    let b: Vec<f32> = loaded.forward(s, t).into_data().try_to_vec().unwrap();
+    assert_eq!(a, b);
+
+    let mut corrupt = bytes.clone();
+    let last = corrupt.len() - 5;
+    corrupt[last] ^= 0x40;
+    assert!(matches!(
+        weights::from_bytes(&corrupt, None, &device),
+        Err(WeightsError::Checksum { .. })
+    ));
+    assert!(matches!(
+        weights::from_bytes(&bytes[..bytes.len() - 10], None, &device),
+        Err(WeightsError::Truncated(_))
+    ));
+    assert!(matches!(
+        weights::from_bytes(b"not weights at all", None, &device),
+        Err(WeightsError::BadMagic)
+    ));
+    let err = weights::from_bytes(&bytes, Some(&BpnetConfig::small()), &device).unwrap_err();
+    assert!(matches!(err, WeightsError::Mismatch { .. }), "{err}");
+    assert!(err.to_string().contains("small"), "{err}");
+}
+
+#[test]
+fn ground_truth_scores_give_the_exact_pose_through_sinkhorn_and_hard_selection() {
+    // Scores that are large on the GT assignment: Sinkhorn then hard selection keeps exactly
+    // those pairs, and Kabsch recovers the pose.
+    let source = points(24, 0.2);
+    let pose = crate::transform::RigidTransform::new(
+        glam::Mat3::from_rotation_y(2.8) * glam::Mat3::from_rotation_x(-1.1),
+        Vec3::new(0.2, -0.4, 0.1),
+    );
+    let perm: Vec<usize> = (0..16).map(|j| (j * 7 + 3) % 24).collect();
+    let target: Vec<Vec3> = perm.iter().map(|&i| pose.apply_point(source[i])).collect();
+    let (n, m) = (source.len(), target.len());
+    let mut s = vec![-5.0f32; n * m];
+    for (j, &i) in perm.iter().enumerate() {
+        s[i * m + j] = 5.0;
+    }
+    let device = cpu();
+    let scores = Tensor::<3>::from_data(TensorData::new(s, [1, n, m]), &device);
+    let log_p = sinkhorn::log_sinkhorn(scores, &SinkhornConfig::default());
+    let values: Vec<f32> = log_p.exp().into_data().try_to_vec().unwrap();
+    let p = select::MatchProbabilities {
+        values,
+        n,
+        m,
+        has_bin: true,
+    };
+    let matches = select::hard_select(&p, 0.02);
+    assert_eq!(matches.len(), m);
+    for mt in &matches {
+        assert_eq!(perm[mt.target], mt.source);
+    }
+    let est = select::pose_from_matches(&source, &target, &matches).unwrap();
+    let (dr, dt) = est.difference(&pose);
+    assert!(dr < 1e-2 && dt < 1e-5, "{dr} {dt}");
+}

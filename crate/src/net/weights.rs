@@ -1,0 +1,212 @@
+//! Weight files: a header that names the preset, the sizes and a checksum, then burn's
+//! record (burnpack) of the parameters.
+//!
+//! Layout: `b"RRWEIGHT"`, a little-endian `u32` header length, the header as JSON
+//! ([`WeightsHeader`]), then the payload. Loading checks the magic, the format version, the
+//! payload length and CRC-32, that the header's configuration builds a network and, when the
+//! caller expects a preset or sizes, that they match — each a distinct [`WeightsError`].
+
+use burn::module::Module;
+use burn::store::ModuleRecord;
+use burn::tensor::{Bytes, Device};
+use serde::{Deserialize, Serialize};
+
+use super::bpnet::Bpnet;
+use super::config::BpnetConfig;
+
+pub const MAGIC: &[u8; 8] = b"RRWEIGHT";
+pub const FORMAT_VERSION: u32 = 1;
+
+/// What a weights file says about itself.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WeightsHeader {
+    pub format: u32,
+    /// `"bpnet"` (later: `dcp`, `idam`, `prnet`).
+    pub model: String,
+    /// The preset name of `config.size`.
+    pub preset: String,
+    pub config: BpnetConfig,
+    pub params: usize,
+    pub payload_len: usize,
+    /// CRC-32 (IEEE) of the payload.
+    pub crc32: u32,
+    /// Free-form provenance (training iterations, data, date).
+    #[serde(default)]
+    pub notes: serde_json::Map<String, serde_json::Value>,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum WeightsError {
+    #[error("not a realreg weights file (missing the RRWEIGHT magic)")]
+    BadMagic,
+    #[error("weights file is truncated: {0}")]
+    Truncated(String),
+    #[error("weights header is not valid: {0}")]
+    Header(String),
+    #[error("weights format {found} is not supported (this build reads {FORMAT_VERSION})")]
+    Version { found: u32 },
+    #[error("weights are corrupted: checksum {actual:08x}, header says {expected:08x}")]
+    Checksum { expected: u32, actual: u32 },
+    #[error("weights are for {found}, expected {expected}")]
+    Mismatch { expected: String, found: String },
+    #[error("weights do not fit the network: {0}")]
+    Record(String),
+    #[error("could not read or write weights file {path}: {message}")]
+    Io { path: String, message: String },
+}
+
+/// The bytes of a weights file for `net`.
+pub fn to_bytes(
+    net: &Bpnet,
+    notes: serde_json::Map<String, serde_json::Value>,
+) -> Result<Vec<u8>, WeightsError> {
+    let params = net.num_params();
+    let payload = net
+        .clone()
+        .into_record()
+        .into_bytes()
+        .map_err(|e| WeightsError::Record(e.to_string()))?;
+    let payload: &[u8] = &payload;
+    let config = net.config().clone();
+    let header = WeightsHeader {
+        format: FORMAT_VERSION,
+        model: "bpnet".into(),
+        preset: config.size.name().into(),
+        config,
+        params,
+        payload_len: payload.len(),
+        crc32: crc32fast::hash(payload),
+        notes,
+    };
+    let json = serde_json::to_vec(&header).map_err(|e| WeightsError::Header(e.to_string()))?;
+    let mut out = Vec::with_capacity(12 + json.len() + payload.len());
+    out.extend_from_slice(MAGIC);
+    out.extend_from_slice(&(json.len() as u32).to_le_bytes());
+    out.extend_from_slice(&json);
+    out.extend_from_slice(payload);
+    Ok(out)
+}
+
+/// Splits and checks a weights file: its header and payload.
+pub fn read_header(bytes: &[u8]) -> Result<(WeightsHeader, &[u8]), WeightsError> {
+    if bytes.len() < 12 || &bytes[..8] != MAGIC {
+        return Err(if bytes.len() < 12 && MAGIC.starts_with(bytes) {
+            WeightsError::Truncated(format!("{} bytes", bytes.len()))
+        } else {
+            WeightsError::BadMagic
+        });
+    }
+    let len = u32::from_le_bytes(bytes[8..12].try_into().expect("4 bytes")) as usize;
+    let json = bytes.get(12..12 + len).ok_or_else(|| {
+        WeightsError::Truncated(format!("header of {len} bytes, file of {}", bytes.len()))
+    })?;
+    let header: WeightsHeader =
+        serde_json::from_slice(json).map_err(|e| WeightsError::Header(e.to_string()))?;
+    if header.format != FORMAT_VERSION {
+        return Err(WeightsError::Version {
+            found: header.format,
+        });
+    }
+    let payload = &bytes[12 + len..];
+    if payload.len() != header.payload_len {
+        return Err(WeightsError::Truncated(format!(
+            "payload of {} bytes, header says {}",
+            payload.len(),
+            header.payload_len
+        )));
+    }
+    let actual = crc32fast::hash(payload);
+    if actual != header.crc32 {
+        return Err(WeightsError::Checksum {
+            expected: header.crc32,
+            actual,
+        });
+    }
+    header.config.validate().map_err(WeightsError::Header)?;
+    Ok((header, payload))
+}
+
+/// Builds the network a weights file describes. `expected`, when given, must have the same
+/// sizes (the ablation switches may differ: they change no parameter).
+pub fn from_bytes(
+    bytes: &[u8],
+    expected: Option<&BpnetConfig>,
+    device: &Device,
+) -> Result<(Bpnet, WeightsHeader), WeightsError> {
+    let (header, payload) = read_header(bytes)?;
+    if header.model != "bpnet" {
+        return Err(WeightsError::Mismatch {
+            expected: "bpnet".into(),
+            found: header.model.clone(),
+        });
+    }
+    if let Some(want) = expected {
+        let sizes = |c: &BpnetConfig| (c.k, c.edge_channels, c.emb_dims, c.heads, c.ff_dims);
+        if sizes(want) != sizes(&header.config) {
+            let describe = |c: &BpnetConfig| {
+                format!(
+                    "{} (k {}, edge {:?}, d {}, heads {}, ff {})",
+                    c.size.name(),
+                    c.k,
+                    c.edge_channels,
+                    c.emb_dims,
+                    c.heads,
+                    c.ff_dims
+                )
+            };
+            return Err(WeightsError::Mismatch {
+                expected: describe(want),
+                found: describe(&header.config),
+            });
+        }
+    }
+    let config = expected.cloned().unwrap_or_else(|| header.config.clone());
+    let net = Bpnet::new(&config, device).map_err(|e| WeightsError::Header(e.to_string()))?;
+    let record = ModuleRecord::from_bytes(Bytes::from_bytes_vec(payload.to_vec()))
+        .map_err(|e| WeightsError::Record(e.to_string()))?;
+    let net = net
+        .try_load_record(record)
+        .map_err(|e| WeightsError::Record(e.to_string()))?;
+    Ok((net, header))
+}
+
+/// The shipped weights: `$REALREG_WEIGHTS`, else `crate/weights/bpnet-small.rrw` of this
+/// source tree.
+#[cfg(not(target_arch = "wasm32"))]
+pub fn default_path() -> std::path::PathBuf {
+    match std::env::var_os("REALREG_WEIGHTS") {
+        Some(p) => p.into(),
+        None => std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("weights/bpnet-small.rrw"),
+    }
+}
+
+/// [`from_bytes`] on a file.
+#[cfg(not(target_arch = "wasm32"))]
+pub fn load(
+    path: &std::path::Path,
+    expected: Option<&BpnetConfig>,
+    device: &Device,
+) -> Result<(Bpnet, WeightsHeader), WeightsError> {
+    let bytes = std::fs::read(path).map_err(|e| WeightsError::Io {
+        path: path.display().to_string(),
+        message: e.to_string(),
+    })?;
+    from_bytes(&bytes, expected, device)
+}
+
+/// Writes atomically (a temporary file renamed into place), so an interrupted save never
+/// leaves a corrupt file behind.
+#[cfg(not(target_arch = "wasm32"))]
+pub fn save(path: &std::path::Path, bytes: &[u8]) -> Result<(), WeightsError> {
+    let io = |e: std::io::Error| WeightsError::Io {
+        path: path.display().to_string(),
+        message: e.to_string(),
+    };
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).map_err(io)?;
+    }
+    let tmp = path.with_extension("tmp");
+    std::fs::write(&tmp, bytes).map_err(io)?;
+    std::fs::rename(&tmp, path).map_err(io)
+}

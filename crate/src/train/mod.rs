@@ -1,0 +1,187 @@
+//! Training BPNet on synthetic pairs made on the fly (rendered depth targets, surface-sampled
+//! sources), with the NLL loss (guideline 3), Adam, validation on held-out pairs, and
+//! checkpoints that a run resumes from.
+//!
+//! [`Trainer`] is the loop's state and works on any [`PairSource`] and device (the native
+//! CLI trains on the CPU device with rayon; the browser fine-tunes on its own mesh). The
+//! native driver with its log and checkpoint files is [`run`].
+
+mod checkpoint;
+mod validate;
+
+#[cfg(not(target_arch = "wasm32"))]
+pub mod run;
+
+pub use checkpoint::{Checkpoint, CheckpointError};
+pub use validate::{ValidationStats, validate};
+
+use burn::module::Module;
+use burn::optim::decay::WeightDecayConfig;
+use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
+use burn::tensor::{Device, Tensor, TensorData};
+use serde::{Deserialize, Serialize};
+
+use crate::net::loss::nll_loss;
+use crate::net::{Bpnet, BpnetConfig, Matcher, NetError};
+use crate::synth::{Batch, PairSource, SynthError};
+
+/// Optimiser and schedule. Defaults: the reference's Adam (lr 1e-3, weight decay 1e-4),
+/// batch 8 (the reference's 32 does not fit CPU memory with 50 Sinkhorn iterations).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct OptimConfig {
+    pub batch: usize,
+    pub learning_rate: f64,
+    pub weight_decay: f64,
+}
+
+impl Default for OptimConfig {
+    fn default() -> Self {
+        OptimConfig {
+            batch: 8,
+            learning_rate: 1e-3,
+            weight_decay: 1e-4,
+        }
+    }
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum TrainError {
+    #[error("training data: {0}")]
+    Data(#[from] SynthError),
+    #[error(transparent)]
+    Net(#[from] NetError),
+    #[error("the loss became {0} at iteration {1}")]
+    NonFinite(f32, usize),
+    #[error(transparent)]
+    Checkpoint(#[from] CheckpointError),
+    #[error("bad training option: {0}")]
+    Config(String),
+}
+
+/// What one step did.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct StepStats {
+    pub iteration: usize,
+    pub loss: f32,
+    /// Labelled (non-bin) matches per target point in the batch: how learnable it is.
+    pub matched_fraction: f32,
+}
+
+/// The batch's tensors: source `[B, N, 3]`, target `[B, M, 3]`, labels `[B, N+1, M+1]`.
+pub fn batch_tensors(batch: &Batch, device: &Device) -> (Tensor<3>, Tensor<3>, Tensor<3>) {
+    let (b, n, m) = (batch.batch, batch.n, batch.m);
+    let t = |v: &[f32], shape: [usize; 3]| {
+        Tensor::<3>::from_data(TensorData::new(v.to_vec(), shape), device)
+    };
+    (
+        t(&batch.source, [b, n, 3]),
+        t(&batch.target, [b, m, 3]),
+        t(&batch.labels, [b, n + 1, m + 1]),
+    )
+}
+
+/// The loss of a batch for either matcher (softmax: the `N × M` block of the labels).
+pub fn batch_loss(
+    net: &Bpnet,
+    source: Tensor<3>,
+    target: Tensor<3>,
+    labels: Tensor<3>,
+) -> Tensor<1> {
+    let log_p = net.forward(source, target);
+    let labels = match net.config().matcher {
+        Matcher::Sinkhorn => labels,
+        Matcher::Softmax => {
+            let [b, r, c] = labels.dims();
+            labels.slice([0..b, 0..r - 1, 0..c - 1])
+        }
+    };
+    nll_loss(log_p, labels)
+}
+
+/// The training loop's state: the network (on an autodiff device), Adam, the iteration.
+pub struct Trainer {
+    pub net: Bpnet,
+    pub optim: ModuleOptimizer,
+    pub config: OptimConfig,
+    pub iteration: usize,
+    pub device: Device,
+}
+
+impl Trainer {
+    /// Fresh weights on `device` (made autodiff here if it is not).
+    pub fn new(
+        net: &BpnetConfig,
+        config: OptimConfig,
+        device: &Device,
+    ) -> Result<Self, TrainError> {
+        let device = if device.is_autodiff() {
+            device.clone()
+        } else {
+            device.clone().autodiff()
+        };
+        let net = Bpnet::new(net, &device)?;
+        Self::from_net(net, config, device)
+    }
+
+    /// Continue training `net` (moved to the autodiff `device`).
+    pub fn from_net(net: Bpnet, config: OptimConfig, device: Device) -> Result<Self, TrainError> {
+        if config.batch == 0 || !(config.learning_rate > 0.0) {
+            return Err(TrainError::Config(
+                "batch ≥ 1 and a positive learning rate".into(),
+            ));
+        }
+        let adam = AdamConfig::new().with_weight_decay(if config.weight_decay > 0.0 {
+            Some(WeightDecayConfig::new(config.weight_decay as f32))
+        } else {
+            None
+        });
+        Ok(Trainer {
+            net: net.to_device(&device),
+            optim: adam.init(),
+            config,
+            iteration: 0,
+            device,
+        })
+    }
+
+    /// One optimiser step on `batch`.
+    pub fn step_on(&mut self, batch: &Batch) -> Result<StepStats, TrainError> {
+        let (s, t, labels) = batch_tensors(batch, &self.device);
+        let matched = batch.labels.iter().sum::<f32>();
+        let loss = batch_loss(&self.net, s, t, labels);
+        let value: f32 = loss.clone().into_scalar();
+        if !value.is_finite() {
+            return Err(TrainError::NonFinite(value, self.iteration));
+        }
+        let grads = GradientsParams::from_grads(loss.backward(), &self.net);
+        let stand_in = placeholder(&self.net);
+        let net = std::mem::replace(&mut self.net, stand_in);
+        self.net = self.optim.step(self.config.learning_rate, net, grads);
+        self.iteration += 1;
+        // Label mass per pair = matches + unmatched rows + unmatched columns = N + M − matches.
+        let (b, n, m) = (batch.batch as f32, batch.n as f32, batch.m as f32);
+        let matches = ((n + m) * b - matched).max(0.0);
+        Ok(StepStats {
+            iteration: self.iteration,
+            loss: value,
+            matched_fraction: matches / (m * b).max(1.0),
+        })
+    }
+
+    /// Draws a batch from `data` and steps.
+    pub fn step<S: PairSource>(&mut self, data: &mut S) -> Result<StepStats, TrainError> {
+        let batch = data.next_batch(self.config.batch)?;
+        self.step_on(&batch)
+    }
+
+    /// The network for inference (no autodiff).
+    pub fn inference_net(&self) -> Bpnet {
+        self.net.valid()
+    }
+}
+
+/// A stand-in while the optimiser consumes the network (a clone shares the parameter
+/// handles; it is overwritten before anyone sees it).
+fn placeholder(net: &Bpnet) -> Bpnet {
+    net.clone()
+}

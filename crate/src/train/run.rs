@@ -1,0 +1,197 @@
+//! The native training driver: rendered-depth pairs from a mesh corpus split, validation on
+//! held-out pairs of another split, a JSON-lines log, checkpoints and resume.
+//!
+//! Files in `out/`: `log.jsonl` (one object per line: `{"kind": "step" | "val" | "start",
+//! …}`), `checkpoint/` ([`Checkpoint`]), and `weights.rrw`, the latest weights (a copy of
+//! the checkpoint's, for `realreg register --weights`).
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use serde_json::{Value, json};
+
+use super::{Checkpoint, OptimConfig, TrainError, Trainer, validate};
+use crate::net::{BpnetConfig, cpu};
+use crate::synth::{Corpus, PairConfig, PairGenerator, TrainingPair};
+
+/// A training run.
+#[derive(Clone, Debug)]
+pub struct RunConfig {
+    pub out: PathBuf,
+    pub net: BpnetConfig,
+    pub optim: OptimConfig,
+    /// Stop after this many iterations in total (resumes count the earlier ones).
+    pub iterations: usize,
+    /// Pair generation (full rotation range, 1024 / 768 points by default).
+    pub pair: PairConfig,
+    /// Shared data directory and the `meshes/split.json` lists for training and validation.
+    pub data_dir: PathBuf,
+    pub train_split: String,
+    pub val_split: String,
+    pub val_pairs: usize,
+    pub validate_every: usize,
+    pub checkpoint_every: usize,
+    pub log_every: usize,
+    pub seed: u64,
+    /// Stop after this many seconds of this invocation (checkpointing first); `None`: no limit.
+    pub time_limit_s: Option<f64>,
+}
+
+impl RunConfig {
+    pub fn new(out: PathBuf, data_dir: PathBuf) -> Self {
+        RunConfig {
+            out,
+            net: BpnetConfig::small(),
+            optim: OptimConfig::default(),
+            iterations: 30_000,
+            pair: PairConfig::default(),
+            data_dir,
+            train_split: "train".into(),
+            val_split: "test_unseen_categories".into(),
+            val_pairs: 48,
+            validate_every: 200,
+            checkpoint_every: 50,
+            log_every: 10,
+            seed: 0,
+            time_limit_s: None,
+        }
+    }
+}
+
+struct Log(std::fs::File);
+
+impl Log {
+    fn open(path: &Path) -> Result<Self, TrainError> {
+        let f = std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(path)
+            .map_err(|e| TrainError::Config(format!("cannot open log {}: {e}", path.display())))?;
+        Ok(Log(f))
+    }
+
+    fn write(&mut self, v: Value) {
+        let _ = writeln!(self.0, "{v}");
+        let _ = self.0.flush();
+    }
+}
+
+fn corpus(cfg: &RunConfig, split: &str) -> Result<Corpus, TrainError> {
+    let c =
+        Corpus::from_split(&cfg.data_dir, split).map_err(|e| TrainError::Config(e.to_string()))?;
+    let (c, _broken) = c
+        .skip_broken()
+        .map_err(|e| TrainError::Config(e.to_string()))?;
+    Ok(c)
+}
+
+/// Held-out pairs of unseen meshes (fixed seed: the same set across resumes).
+fn validation_pairs(cfg: &RunConfig) -> Result<Vec<TrainingPair>, TrainError> {
+    let pair = PairConfig {
+        seed: cfg.seed ^ 0x5EED_0F_5A11,
+        ..cfg.pair
+    };
+    let mut g = PairGenerator::new(corpus(cfg, &cfg.val_split)?, pair)?;
+    (0..cfg.val_pairs).map(|_| Ok(g.next_pair()?)).collect()
+}
+
+/// Trains until `cfg.iterations` (resuming from `out/checkpoint` when present). `progress`
+/// gets every log line. Returns the last validation.
+pub fn run(cfg: &RunConfig, progress: &mut dyn FnMut(&Value)) -> Result<Option<Value>, TrainError> {
+    std::fs::create_dir_all(&cfg.out)
+        .map_err(|e| TrainError::Config(format!("cannot create {}: {e}", cfg.out.display())))?;
+    let ckpt_dir = cfg.out.join("checkpoint");
+    let device = cpu();
+    let (mut trainer, mut elapsed0) = match Checkpoint::read(&ckpt_dir)? {
+        Some(_) => {
+            let (t, state) = Checkpoint::resume(&ckpt_dir, &device)?;
+            (t, state.elapsed_s)
+        }
+        None => (Trainer::new(&cfg.net, cfg.optim, &device)?, 0.0),
+    };
+    let mut log = Log::open(&cfg.out.join("log.jsonl"))?;
+    let mut emit = |log: &mut Log, v: Value| {
+        progress(&v);
+        log.write(v);
+    };
+    let run_meta: serde_json::Map<String, Value> = json!({
+        "seed": cfg.seed,
+        "train_split": cfg.train_split,
+        "val_split": cfg.val_split,
+        "batch": cfg.optim.batch,
+        "points": [cfg.pair.num_source, cfg.pair.num_target],
+        "preset": trainer.net.config().size.name(),
+    })
+    .as_object()
+    .cloned()
+    .unwrap_or_default();
+    emit(
+        &mut log,
+        json!({"kind": "start", "iteration": trainer.iteration, "config": run_meta,
+               "threads": rayon_threads()}),
+    );
+    let pair = PairConfig {
+        // A fresh stream per (re)start, so a resume does not replay the same batches.
+        seed: cfg.seed.wrapping_add(trainer.iteration as u64 * 1_000_003),
+        ..cfg.pair
+    };
+    let mut data = PairGenerator::new(corpus(cfg, &cfg.train_split)?, pair)?;
+    let val = validation_pairs(cfg)?;
+    let start = Instant::now();
+    let (mut window_loss, mut window_n, mut window_t) = (0.0f64, 0usize, Instant::now());
+    let mut data_s = 0.0f64;
+    let mut last_val = None;
+    while trainer.iteration < cfg.iterations {
+        let t_data = Instant::now();
+        let batch = data.next_batch(cfg.optim.batch)?;
+        data_s += t_data.elapsed().as_secs_f64();
+        let s = trainer.step_on(&batch)?;
+        window_loss += s.loss as f64;
+        window_n += 1;
+        let it = trainer.iteration;
+        let elapsed = elapsed0 + start.elapsed().as_secs_f64();
+        if it % cfg.log_every == 0 {
+            let dt = window_t.elapsed().as_secs_f64();
+            emit(
+                &mut log,
+                json!({"kind": "step", "iteration": it, "loss": window_loss / window_n as f64,
+                       "matched_fraction": s.matched_fraction,
+                       "iters_per_s": window_n as f64 / dt,
+                       "pairs_per_s": (window_n * cfg.optim.batch) as f64 / dt,
+                       "data_s": data_s, "elapsed_s": elapsed}),
+            );
+            (window_loss, window_n, window_t, data_s) = (0.0, 0, Instant::now(), 0.0);
+        }
+        let out_of_time = cfg
+            .time_limit_s
+            .is_some_and(|l| start.elapsed().as_secs_f64() >= l);
+        if it % cfg.checkpoint_every == 0 || it == cfg.iterations || out_of_time {
+            Checkpoint::save(&ckpt_dir, &trainer, elapsed, run_meta.clone())?;
+            let _ = std::fs::copy(ckpt_dir.join("weights.rrw"), cfg.out.join("weights.rrw"));
+        }
+        if it % cfg.validate_every == 0 || it == cfg.iterations {
+            let t = Instant::now();
+            let v = validate(&trainer.inference_net(), &val, &device);
+            let mut obj = json!({"kind": "val", "iteration": it, "elapsed_s": elapsed,
+                                 "val_s": t.elapsed().as_secs_f64()});
+            if let (Some(o), Ok(Value::Object(stats))) =
+                (obj.as_object_mut(), serde_json::to_value(&v))
+            {
+                o.extend(stats);
+            }
+            emit(&mut log, obj.clone());
+            last_val = Some(obj);
+        }
+        if out_of_time {
+            break;
+        }
+    }
+    elapsed0 += start.elapsed().as_secs_f64();
+    let _ = elapsed0;
+    Ok(last_val)
+}
+
+fn rayon_threads() -> usize {
+    std::thread::available_parallelism().map_or(1, |n| n.get())
+}
