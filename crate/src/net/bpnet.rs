@@ -2,12 +2,12 @@
 
 use burn::module::Module;
 use burn::tensor::activation::{log_softmax, relu};
-use burn::tensor::{Device, Tensor, TensorData};
+use burn::tensor::{Device, Int, Tensor, TensorData};
 use glam::Vec3;
 
 use super::NetError;
 use super::config::{BpnetConfig, Matcher, Selection};
-use super::dgcnn::Dgcnn;
+use super::dgcnn::{Dgcnn, graph_tensor};
 use super::select::{MatchProbabilities, hard_select, pose_from_matches, weighted_pose};
 use super::sinkhorn::log_sinkhorn;
 use super::transformer::Transformer;
@@ -21,6 +21,62 @@ pub struct Bpnet {
     /// header).
     #[module(skip)]
     pub config: BpnetConfig,
+}
+
+/// The network's input: a batch of source and target clouds with their static k-NN graphs
+/// (computed on the host, so no device readback is needed).
+#[derive(Clone, Debug)]
+pub struct NetInput {
+    /// `[B, N, 3]`
+    pub source: Tensor<3>,
+    /// `[B, M, 3]`
+    pub target: Tensor<3>,
+    /// `[B, N, k]`
+    pub source_graph: Tensor<3, Int>,
+    /// `[B, M, k]`
+    pub target_graph: Tensor<3, Int>,
+}
+
+impl NetInput {
+    /// Clouds of equal sizes (all sources `N` points, all targets `M`), flattened xyz.
+    pub fn from_flat(
+        source: &[f32],
+        target: &[f32],
+        batch: usize,
+        k: usize,
+        device: &Device,
+    ) -> Self {
+        let (n, m) = (
+            source.len() / 3 / batch.max(1),
+            target.len() / 3 / batch.max(1),
+        );
+        let clouds = |flat: &[f32], len: usize| -> Vec<Vec<Vec3>> {
+            flat.chunks_exact(3 * len.max(1))
+                .map(|c| {
+                    c.chunks_exact(3)
+                        .map(|p| Vec3::new(p[0], p[1], p[2]))
+                        .collect()
+                })
+                .collect()
+        };
+        let (sc, tc) = (clouds(source, n), clouds(target, m));
+        let graph = |c: &[Vec<Vec3>], len: usize| {
+            let refs: Vec<&[Vec3]> = c.iter().map(|v| v.as_slice()).collect();
+            graph_tensor(&refs, k.min(len.max(1)), device)
+        };
+        NetInput {
+            source: Tensor::from_data(TensorData::new(source.to_vec(), [batch, n, 3]), device),
+            target: Tensor::from_data(TensorData::new(target.to_vec(), [batch, m, 3]), device),
+            source_graph: graph(&sc, n),
+            target_graph: graph(&tc, m),
+        }
+    }
+
+    /// One pair.
+    pub fn pair(source: &[Vec3], target: &[Vec3], k: usize, device: &Device) -> Self {
+        let flat = |p: &[Vec3]| -> Vec<f32> { p.iter().flat_map(|v| v.to_array()).collect() };
+        Self::from_flat(&flat(source), &flat(target), 1, k, device)
+    }
 }
 
 /// What one pair's forward pass gives after selection and Kabsch.
@@ -49,43 +105,35 @@ impl Bpnet {
         &self.config
     }
 
-    /// Final per-point features: `relu(emb + Δ)` for source `[B, N, 3]` and target
-    /// `[B, M, 3]` → `([B, N, d], [B, M, d])`. Batch norm sees each cloud's batch separately.
-    pub fn features(&self, source: Tensor<3>, target: Tensor<3>) -> (Tensor<3>, Tensor<3>) {
-        let src = self.embed.forward(source);
-        let tgt = self.embed.forward(target);
+    /// Final per-point features: `relu(emb + Δ)`, `([B, N, d], [B, M, d])`. Batch norm sees
+    /// each cloud's batch separately (as the reference, which embeds them in two calls).
+    pub fn features(&self, input: NetInput) -> (Tensor<3>, Tensor<3>) {
+        let src = self.embed.forward(input.source, input.source_graph);
+        let tgt = self.embed.forward(input.target, input.target_graph);
         let (d_src, d_tgt) = self.pointer.forward(src.clone(), tgt.clone());
         (relu(src + d_src), relu(tgt + d_tgt))
     }
 
     /// `S = f_src f_tgtᵀ / √d`: `[B, N, M]`.
-    pub fn scores(&self, source: Tensor<3>, target: Tensor<3>) -> Tensor<3> {
-        let (src, tgt) = self.features(source, target);
+    pub fn scores(&self, input: NetInput) -> Tensor<3> {
+        let (src, tgt) = self.features(input);
         let d = src.dims()[2] as f64;
         src.matmul(tgt.swap_dims(1, 2)).div_scalar(d.sqrt())
     }
 
     /// Log matching probabilities: Sinkhorn `[B, N + 1, M + 1]` (bins last) or softmax
     /// `[B, N, M]`.
-    pub fn forward(&self, source: Tensor<3>, target: Tensor<3>) -> Tensor<3> {
-        let scores = self.scores(source, target);
+    pub fn forward(&self, input: NetInput) -> Tensor<3> {
+        let scores = self.scores(input);
         match self.config().matcher {
             Matcher::Sinkhorn => log_sinkhorn(scores, &self.config().sinkhorn),
             Matcher::Softmax => log_softmax(scores, 2),
         }
     }
 
-    /// The input tensors of one pair, `[1, N, 3]` and `[1, M, 3]`.
-    pub fn pair_tensors(
-        source: &[Vec3],
-        target: &[Vec3],
-        device: &Device,
-    ) -> (Tensor<3>, Tensor<3>) {
-        let t = |p: &[Vec3]| {
-            let flat: Vec<f32> = p.iter().flat_map(|v| v.to_array()).collect();
-            Tensor::<3>::from_data(TensorData::new(flat, [1, p.len(), 3]), device)
-        };
-        (t(source), t(target))
+    /// The input of one pair with this network's `k`.
+    pub fn pair_input(&self, source: &[Vec3], target: &[Vec3], device: &Device) -> NetInput {
+        NetInput::pair(source, target, self.config().k, device)
     }
 
     /// Selection and Kabsch on read-back probabilities.
@@ -142,8 +190,9 @@ impl Bpnet {
         device: &Device,
     ) -> Result<Prediction, NetError> {
         Self::check_input(source, target)?;
-        let (s, t) = Self::pair_tensors(source, target, device);
-        let data = self.forward(s, t).into_data();
+        let data = self
+            .forward(self.pair_input(source, target, device))
+            .into_data();
         let values = data
             .try_to_vec::<f32>()
             .map_err(|e| NetError::Readback(format!("{e:?}")))?;
@@ -158,9 +207,8 @@ impl Bpnet {
         device: &Device,
     ) -> Result<Prediction, NetError> {
         Self::check_input(source, target)?;
-        let (s, t) = Self::pair_tensors(source, target, device);
         let data = self
-            .forward(s, t)
+            .forward(self.pair_input(source, target, device))
             .into_data_async()
             .await
             .map_err(|e| NetError::Readback(format!("{e:?}")))?;

@@ -68,6 +68,14 @@ pub struct SinkhornConfig {
     pub lambda: f32,
     /// The fixed score of every outlier-bin entry (0.01; not divided by λ, as the reference).
     pub bin_score: f32,
+    /// Absorb the scalings into the log potentials every this many iterations (5); 1 runs
+    /// the reference's log-domain loop ([`super::sinkhorn::log_sinkhorn`]).
+    #[serde(default = "default_absorb_every")]
+    pub absorb_every: usize,
+}
+
+fn default_absorb_every() -> usize {
+    5
 }
 
 impl Default for SinkhornConfig {
@@ -76,6 +84,7 @@ impl Default for SinkhornConfig {
             iterations: 50,
             lambda: 0.5,
             bin_score: 0.01,
+            absorb_every: default_absorb_every(),
         }
     }
 }
@@ -133,15 +142,18 @@ impl BpnetConfig {
         }
     }
 
-    /// The browser / CPU-training size: DGCNN 32-32-32-64, d = 96, FF 192 — 3.4 GFLOPs per
-    /// 1024/768 pair with Sinkhorn, 1/10.1 of the reference (chosen by measurement:
-    /// `BENCHMARKS.md`).
+    /// The browser / CPU-training size: DGCNN 32-32-32-64, d = 64, one attention head, FF 128
+    /// — 2.2 GFLOPs per 1024/768 pair, 1/15 of the reference. Chosen by measurement
+    /// (`BENCHMARKS.md`, `realreg bench net --emb-dims/--heads/--edge`): at these sizes the
+    /// attention's softmax over `L²` scores per head, not the matrix products, dominates the
+    /// CPU time, so one head halves the forward time where d = 96 → 64 changes little.
     pub fn small() -> Self {
         BpnetConfig {
             size: NetSize::Small,
             edge_channels: [32, 32, 32, 64],
-            emb_dims: 96,
-            ff_dims: 192,
+            emb_dims: 64,
+            heads: 1,
+            ff_dims: 128,
             ..Self::reference()
         }
     }
@@ -219,7 +231,12 @@ impl BpnetConfig {
         macs += direction(nf, mf) + direction(mf, nf);
         macs += nf * mf * d;
         let matcher = match self.matcher {
-            Matcher::Sinkhorn => 8.0 * self.sinkhorn.iterations as f64 * (nf + 1.0) * (mf + 1.0),
+            // Two matrix-vector products per iteration, one exp per absorption.
+            Matcher::Sinkhorn => {
+                let absorb = self.sinkhorn.absorb_every.max(1) as f64;
+                let it = self.sinkhorn.iterations as f64;
+                (nf + 1.0) * (mf + 1.0) * (4.0 * it + 4.0 * it / absorb)
+            }
             Matcher::Softmax => 4.0 * nf * mf,
         };
         2.0 * macs + matcher

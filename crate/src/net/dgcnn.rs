@@ -5,13 +5,44 @@
 use burn::module::Module;
 use burn::nn::{Linear, LinearConfig};
 use burn::tensor::activation::relu;
-use burn::tensor::{Device, Int, Tensor};
+use burn::tensor::{Device, Int, Tensor, TensorData};
+use glam::Vec3;
 
 use super::config::BpnetConfig;
 use super::norm::BatchNorm;
+use crate::knn::KdIndex;
+
+/// The static k-NN graph of one cloud on the host (k-d tree): `k` neighbour indices per point,
+/// itself included (as the reference's `topk` on distances), row-major `[N, k]`. With fewer
+/// than `k` points the neighbour list is padded by repeating the farthest one.
+pub fn host_knn_graph(points: &[Vec3], k: usize) -> Vec<i64> {
+    let mut out = Vec::with_capacity(points.len() * k);
+    let Ok(index) = KdIndex::build(points) else {
+        // Non-finite input: callers validate first; fall back to self-loops.
+        for i in 0..points.len() {
+            out.extend(std::iter::repeat_n(i as i64, k));
+        }
+        return out;
+    };
+    for &p in points {
+        let nn = index.k_nearest(p, k);
+        let last = nn.last().map_or(0, |n| n.index);
+        out.extend(nn.iter().map(|n| n.index as i64));
+        out.extend(std::iter::repeat_n(last as i64, k - nn.len()));
+    }
+    out
+}
+
+/// The graphs of a batch of clouds `[B][N]` as a tensor `[B, N, k]`.
+pub fn graph_tensor(clouds: &[&[Vec3]], k: usize, device: &Device) -> Tensor<3, Int> {
+    let n = clouds.first().map_or(0, |c| c.len());
+    let flat: Vec<i64> = clouds.iter().flat_map(|c| host_knn_graph(c, k)).collect();
+    Tensor::from_data(TensorData::new(flat, [clouds.len(), n, k]), device)
+}
 
 /// Indices `[B, N, k]` of each point's `k` nearest neighbours (itself included, as the
-/// reference) in `points` `[B, N, 3]`.
+/// reference) in `points` `[B, N, 3]`, on the device (the reference's formulation; the
+/// forward pass uses [`host_knn_graph`], which gives the same sets without a sort per row).
 pub fn knn_graph(points: Tensor<3>, k: usize) -> Tensor<3, Int> {
     let inner = points.clone().matmul(points.clone().swap_dims(1, 2));
     let sq = points.square().sum_dim(2); // [B, N, 1]
@@ -68,10 +99,9 @@ impl Dgcnn {
         }
     }
 
-    /// `points` `[B, N, 3]` → per-point embeddings `[B, N, d]`.
-    pub fn forward(&self, points: Tensor<3>) -> Tensor<3> {
-        let n = points.dims()[1];
-        let graph = knn_graph(points.clone(), self.k.min(n));
+    /// `points` `[B, N, 3]` and their k-NN `graph` `[B, N, k]` ([`graph_tensor`]) →
+    /// per-point embeddings `[B, N, d]`.
+    pub fn forward(&self, points: Tensor<3>, graph: Tensor<3, Int>) -> Tensor<3> {
         let mut x = edge_features(points, graph);
         let mut maxima = Vec::with_capacity(self.convs.len());
         for (conv, norm) in self.convs.iter().zip(&self.norms) {
@@ -86,7 +116,6 @@ impl Dgcnn {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use burn::tensor::TensorData;
 
     #[test]
     fn the_graph_holds_the_nearest_neighbours_and_edges_pair_them_with_the_centre() {
@@ -124,6 +153,33 @@ mod tests {
         };
         let net = Dgcnn::new(&config, &device);
         let points = Tensor::<3>::random([2, 10, 3], burn::tensor::Distribution::Default, &device);
-        assert_eq!(net.forward(points).dims(), [2, 10, 16]);
+        let graph = knn_graph(points.clone(), 4);
+        assert_eq!(net.forward(points, graph).dims(), [2, 10, 16]);
+    }
+
+    #[test]
+    fn the_host_graph_has_the_same_neighbour_sets_as_the_reference_topk() {
+        let device = Device::flex();
+        let pts: Vec<Vec3> = (0..50)
+            .map(|i| {
+                let f = i as f32 * 0.77;
+                Vec3::new(f.sin() * 2.0, (f * 1.3).cos(), (f * 0.21).sin())
+            })
+            .collect();
+        let k = 6;
+        let host = host_knn_graph(&pts, k);
+        let flat: Vec<f32> = pts.iter().flat_map(|p| p.to_array()).collect();
+        let t = Tensor::<3>::from_data(TensorData::new(flat, [1, 50, 3]), &device);
+        let dev: Vec<i64> = knn_graph(t, k)
+            .into_data()
+            .convert::<i64>()
+            .try_to_vec()
+            .unwrap();
+        for (h, d) in host.chunks(k).zip(dev.chunks(k)) {
+            let (mut h, mut d) = (h.to_vec(), d.to_vec());
+            h.sort();
+            d.sort();
+            assert_eq!(h, d);
+        }
     }
 }

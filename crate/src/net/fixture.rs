@@ -38,8 +38,7 @@ pub fn inputs() -> (Vec<Vec3>, Vec<Vec3>) {
 /// The forward output (log probabilities, flattened) of `net` on [`inputs`].
 pub fn forward(net: &Bpnet, device: &Device) -> Vec<f32> {
     let (s, t) = inputs();
-    let (s, t) = Bpnet::pair_tensors(&s, &t, device);
-    net.forward(s, t)
+    net.forward(net.pair_input(&s, &t, device))
         .into_data()
         .try_to_vec()
         .expect("f32 output")

@@ -9,6 +9,7 @@
 //! readback. Weights travel as [`weights`] files (a header naming the preset, sizes and a
 //! checksum, then burn's record).
 
+pub mod bench;
 pub mod bpnet;
 pub mod config;
 pub mod dgcnn;
@@ -22,7 +23,7 @@ pub mod sinkhorn;
 pub mod transformer;
 pub mod weights;
 
-pub use bpnet::{Bpnet, Prediction};
+pub use bpnet::{Bpnet, NetInput, Prediction};
 pub use config::{BnMode, BpnetConfig, Matcher, NetSize, Selection, SinkhornConfig};
 pub use weights::{WeightsError, WeightsHeader};
 

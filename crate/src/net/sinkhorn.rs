@@ -40,8 +40,53 @@ fn log_marginal(len: usize, count: usize, lambda: f32, device: &Device) -> Tenso
     Tensor::from_data(TensorData::new(v, [1, len + 1]), device)
 }
 
-/// Log matching probabilities `[B, N + 1, M + 1]` (last row and column: the outlier bin).
+/// Log matching probabilities `[B, N + 1, M + 1]` (last row and column: the outlier bin):
+/// the reference's iterates, computed in the stabilised scaling form.
+///
+/// The first iteration runs in the log domain (from `g = 0`, as the reference); its potentials
+/// `(f, g)` are then absorbed into `K = exp(A + f + g)` (entries bounded: column sums are
+/// `b^λ`), and the following iterations scale `u = a^λ / (K v)`, `v = b^λ / (Kᵀ u)` — two
+/// matrix-vector products instead of two log-sum-exp passes — absorbing `log u`, `log v`
+/// into the potentials every `absorb_every` iterations (and at the end). In exact arithmetic
+/// these are the reference's `f` and `g` after every iteration; the full-matrix `exp` runs
+/// once per absorption instead of twice per iteration. `absorb_every = 1` is the log domain.
 pub fn log_sinkhorn(scores: Tensor<3>, config: &SinkhornConfig) -> Tensor<3> {
+    if config.absorb_every <= 1 {
+        return log_sinkhorn_log_domain(scores, config);
+    }
+    let [b, n, m] = scores.dims();
+    let device = scores.device();
+    let s = augment(scores, config);
+    let log_a = log_marginal(n, n, config.lambda, &device).reshape([1, n + 1, 1]);
+    let log_b = log_marginal(m, m, config.lambda, &device).reshape([1, 1, m + 1]);
+    // Iteration 1 in the log domain, from g = 0.
+    let mut f = log_a.clone() - logsumexp(s.clone(), 2);
+    let mut g = log_b.clone() - logsumexp(s.clone() + f.clone(), 1);
+    let a = log_a.exp().repeat_dim(0, b); // [B, N+1, 1]
+    let bm = log_b.exp().repeat_dim(0, b); // [B, 1, M+1]
+    let mut k = (s.clone() + f.clone() + g.clone()).exp();
+    let mut v = Tensor::<3>::ones([b, 1, m + 1], &device);
+    let mut pending = 0;
+    for it in 1..config.iterations {
+        let u = a.clone() / k.clone().matmul(v.swap_dims(1, 2)); // [B, N+1, 1]
+        v = bm.clone() / u.clone().swap_dims(1, 2).matmul(k.clone()); // [B, 1, M+1]
+        pending += 1;
+        let last = it + 1 == config.iterations;
+        if pending == config.absorb_every || last {
+            f = f + u.clone().log();
+            g = g + v.clone().log();
+            pending = 0;
+            if !last {
+                k = (s.clone() + f.clone() + g.clone()).exp();
+                v = Tensor::ones([b, 1, m + 1], &device);
+            }
+        }
+    }
+    s + f + g
+}
+
+/// The reference's log-domain loop, verbatim: two log-sum-exp passes per iteration.
+pub fn log_sinkhorn_log_domain(scores: Tensor<3>, config: &SinkhornConfig) -> Tensor<3> {
     let [b, n, m] = scores.dims();
     let device = scores.device();
     let s = augment(scores, config);
@@ -110,6 +155,42 @@ mod tests {
     }
 
     #[test]
+    fn the_scaling_form_gives_the_log_domain_iterates() {
+        for (n, m, scale) in [(9, 7, 3.0f32), (30, 20, 20.0), (12, 12, 60.0)] {
+            let sc = scores(2, n, m, scale);
+            let log_domain = SinkhornConfig {
+                absorb_every: 1,
+                ..SinkhornConfig::default()
+            };
+            let reference: Vec<f32> = log_sinkhorn(sc.clone(), &log_domain)
+                .exp()
+                .into_data()
+                .try_to_vec()
+                .unwrap();
+            for absorb_every in [2, 5, 10] {
+                let c = SinkhornConfig {
+                    absorb_every,
+                    ..SinkhornConfig::default()
+                };
+                let fast: Vec<f32> = log_sinkhorn(sc.clone(), &c)
+                    .exp()
+                    .into_data()
+                    .try_to_vec()
+                    .unwrap();
+                let worst = reference
+                    .iter()
+                    .zip(&fast)
+                    .map(|(a, b)| (a - b).abs())
+                    .fold(0.0f32, f32::max);
+                assert!(
+                    worst < 1e-4,
+                    "n {n} m {m} scale {scale} absorb {absorb_every}: {worst}"
+                );
+            }
+        }
+    }
+
+    #[test]
     fn hand_computed_one_by_one() {
         // N = M = 1, λ = 1, bin 0, score 0: a = b = [1, 1]; the 2×2 kernel is all ones and
         // the balanced plan is 1/2 everywhere.
@@ -117,6 +198,7 @@ mod tests {
             iterations: 200,
             lambda: 1.0,
             bin_score: 0.0,
+            ..SinkhornConfig::default()
         };
         let s = Tensor::<3>::zeros([1, 1, 1], &device());
         let p: Vec<f32> = log_sinkhorn(s, &config)
@@ -131,11 +213,20 @@ mod tests {
 
     #[test]
     fn huge_scores_stay_finite() {
-        let config = SinkhornConfig::default();
-        for scale in [1e2f32, 1e3, 1e4] {
+        for (scale, absorb_every) in [1e2f32, 1e3, 1e4]
+            .into_iter()
+            .flat_map(|s| [(s, 1), (s, 5)])
+        {
+            let config = SinkhornConfig {
+                absorb_every,
+                ..SinkhornConfig::default()
+            };
             let log_p = log_sinkhorn(scores(2, 9, 7, scale), &config);
             let v: Vec<f32> = log_p.clone().into_data().try_to_vec().unwrap();
-            assert!(v.iter().all(|x| x.is_finite()), "scale {scale}");
+            assert!(
+                v.iter().all(|x| x.is_finite()),
+                "scale {scale} absorb {absorb_every}"
+            );
             let p: Vec<f32> = log_p.exp().into_data().try_to_vec().unwrap();
             assert!(p.iter().all(|x| x.is_finite() && *x >= 0.0));
         }

@@ -2,7 +2,7 @@
 
 use burn::module::Module;
 use burn::optim::{AdamConfig, GradientsParams};
-use burn::tensor::{Device, Tensor, TensorData};
+use burn::tensor::{Tensor, TensorData};
 use glam::Vec3;
 
 use super::*;
@@ -22,15 +22,15 @@ fn points(n: usize, phase: f32) -> Vec<Vec3> {
 #[test]
 fn forward_shapes_follow_the_matcher() {
     let device = cpu();
-    let (s, t) = Bpnet::pair_tensors(&points(20, 0.0), &points(14, 1.0), &device);
+    let input = NetInput::pair(&points(20, 0.0), &points(14, 1.0), 8, &device);
     let net = Bpnet::new(&tiny_config(), &device).unwrap();
-    assert_eq!(net.forward(s.clone(), t.clone()).dims(), [1, 21, 15]);
+    assert_eq!(net.forward(input.clone()).dims(), [1, 21, 15]);
     let soft = BpnetConfig {
         matcher: Matcher::Softmax,
         ..tiny_config()
     };
     let net = Bpnet::new(&soft, &device).unwrap();
-    assert_eq!(net.forward(s, t).dims(), [1, 20, 14]);
+    assert_eq!(net.forward(input).dims(), [1, 20, 14]);
 }
 
 #[test]
@@ -58,21 +58,6 @@ fn prediction_gives_a_rigid_pose_and_rejects_bad_input() {
     ));
 }
 
-fn batch_tensors(
-    batch: &crate::synth::Batch,
-    device: &Device,
-) -> (Tensor<3>, Tensor<3>, Tensor<3>) {
-    let (b, n, m) = (batch.batch, batch.n, batch.m);
-    let t = |v: &Vec<f32>, shape: [usize; 3]| {
-        Tensor::<3>::from_data(TensorData::new(v.clone(), shape), device)
-    };
-    (
-        t(&batch.source, [b, n, 3]),
-        t(&batch.target, [b, m, 3]),
-        t(&batch.labels, [b, n + 1, m + 1]),
-    )
-}
-
 #[test]
 fn a_few_training_steps_on_one_pair_decrease_the_nll() {
     let device = cpu().autodiff();
@@ -86,12 +71,12 @@ fn a_few_training_steps_on_one_pair_decrease_the_nll() {
     };
     let mut generator = PairGenerator::new(Corpus::procedural(), pair_config).unwrap();
     let batch = generator.next_batch(1).unwrap();
-    let (s, t, labels) = batch_tensors(&batch, &device);
+    let (input, labels) = crate::train::batch_tensors(&batch, tiny_config().k, &device);
     let mut net = Bpnet::new(&tiny_config(), &device).unwrap();
     let mut optim = AdamConfig::new().init();
     let mut losses = Vec::new();
     for _ in 0..12 {
-        let loss = loss::nll_loss(net.forward(s.clone(), t.clone()), labels.clone());
+        let loss = loss::nll_loss(net.forward(input.clone()), labels.clone());
         losses.push(loss.clone().into_scalar::<f32>());
         let grads = GradientsParams::from_grads(loss.backward(), &net);
         net = optim.step(1e-2, net, grads);
@@ -102,8 +87,8 @@ fn a_few_training_steps_on_one_pair_decrease_the_nll() {
     // The trained module works on the plain CPU device too.
     let valid = net.valid();
     let plain = cpu();
-    let (s, t) = Bpnet::pair_tensors(&points(20, 0.0), &points(14, 1.0), &plain);
-    assert_eq!(valid.forward(s, t).dims(), [1, 21, 15]);
+    let input = NetInput::pair(&points(20, 0.0), &points(14, 1.0), 8, &plain);
+    assert_eq!(valid.forward(input).dims(), [1, 21, 15]);
 }
 
 #[test]
@@ -114,13 +99,9 @@ fn weights_round_trip_and_reject_corruption_and_mismatches() {
     let bytes = weights::to_bytes(&net, Default::default()).unwrap();
     let (loaded, header) = weights::from_bytes(&bytes, Some(&tiny_config()), &device).unwrap();
     assert_eq!(header.params, net.num_params());
-    let (s, t) = Bpnet::pair_tensors(&points(20, 0.0), &points(14, 1.0), &device);
-    let a: Vec<f32> = net
-        .forward(s.clone(), t.clone())
-        .into_data()
-        .try_to_vec()
-        .unwrap();
-    let b: Vec<f32> = loaded.forward(s, t).into_data().try_to_vec().unwrap();
+    let input = NetInput::pair(&points(20, 0.0), &points(14, 1.0), 8, &device);
+    let a: Vec<f32> = net.forward(input.clone()).into_data().try_to_vec().unwrap();
+    let b: Vec<f32> = loaded.forward(input).into_data().try_to_vec().unwrap();
     assert_eq!(a, b);
 
     let mut corrupt = bytes.clone();

@@ -5,7 +5,9 @@
 
 use burn::module::{Module, Param};
 use burn::nn::{Linear, LinearConfig};
-use burn::tensor::activation::{relu, softmax};
+use burn::tensor::activation::relu;
+use burn::tensor::module::attention;
+use burn::tensor::ops::AttentionModuleOptions;
 use burn::tensor::{Device, Tensor};
 
 use super::config::BpnetConfig;
@@ -77,8 +79,9 @@ impl MultiHeadAttention {
         let q = split(self.query.forward(query), lq);
         let k = split(self.key.forward(memory.clone()), lk);
         let v = split(self.value.forward(memory), lk);
-        let scores = q.matmul(k.swap_dims(2, 3)).div_scalar((dk as f64).sqrt());
-        let attended = softmax(scores, 3).matmul(v); // [B, h, Lq, dk]
+        // softmax(q kᵀ / √dk) v: burn's fused kernel (flash attention on the CPU device; a
+        // differentiable decomposition under autodiff).
+        let attended = attention(q, k, v, None, None, AttentionModuleOptions::default()); // [B, h, Lq, dk]
         self.output
             .forward(attended.swap_dims(1, 2).reshape([b, lq, d]))
     }

@@ -21,6 +21,7 @@ use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
 use burn::tensor::{Device, Tensor, TensorData};
 use serde::{Deserialize, Serialize};
 
+pub use crate::net::NetInput;
 use crate::net::loss::nll_loss;
 use crate::net::{Bpnet, BpnetConfig, Matcher, NetError};
 use crate::synth::{Batch, PairSource, SynthError};
@@ -67,27 +68,20 @@ pub struct StepStats {
     pub matched_fraction: f32,
 }
 
-/// The batch's tensors: source `[B, N, 3]`, target `[B, M, 3]`, labels `[B, N+1, M+1]`.
-pub fn batch_tensors(batch: &Batch, device: &Device) -> (Tensor<3>, Tensor<3>, Tensor<3>) {
+/// The batch's network input (clouds and k-NN graphs) and labels `[B, N+1, M+1]`.
+pub fn batch_tensors(batch: &Batch, k: usize, device: &Device) -> (NetInput, Tensor<3>) {
     let (b, n, m) = (batch.batch, batch.n, batch.m);
-    let t = |v: &[f32], shape: [usize; 3]| {
-        Tensor::<3>::from_data(TensorData::new(v.to_vec(), shape), device)
-    };
-    (
-        t(&batch.source, [b, n, 3]),
-        t(&batch.target, [b, m, 3]),
-        t(&batch.labels, [b, n + 1, m + 1]),
-    )
+    let input = NetInput::from_flat(&batch.source, &batch.target, b, k, device);
+    let labels = Tensor::<3>::from_data(
+        TensorData::new(batch.labels.clone(), [b, n + 1, m + 1]),
+        device,
+    );
+    (input, labels)
 }
 
 /// The loss of a batch for either matcher (softmax: the `N × M` block of the labels).
-pub fn batch_loss(
-    net: &Bpnet,
-    source: Tensor<3>,
-    target: Tensor<3>,
-    labels: Tensor<3>,
-) -> Tensor<1> {
-    let log_p = net.forward(source, target);
+pub fn batch_loss(net: &Bpnet, input: NetInput, labels: Tensor<3>) -> Tensor<1> {
+    let log_p = net.forward(input);
     let labels = match net.config().matcher {
         Matcher::Sinkhorn => labels,
         Matcher::Softmax => {
@@ -123,7 +117,9 @@ impl Trainer {
         Self::from_net(net, config, device)
     }
 
-    /// Continue training `net` (moved to the autodiff `device`).
+    /// Continue training `net`, whose parameters must already live on the autodiff `device`
+    /// (build or load it there: moving parameters with `to_device` would make them outputs of
+    /// a graph node that the first backward pass consumes).
     pub fn from_net(net: Bpnet, config: OptimConfig, device: Device) -> Result<Self, TrainError> {
         if config.batch == 0 || !(config.learning_rate > 0.0) {
             return Err(TrainError::Config(
@@ -136,7 +132,7 @@ impl Trainer {
             None
         });
         Ok(Trainer {
-            net: net.to_device(&device),
+            net,
             optim: adam.init(),
             config,
             iteration: 0,
@@ -146,9 +142,9 @@ impl Trainer {
 
     /// One optimiser step on `batch`.
     pub fn step_on(&mut self, batch: &Batch) -> Result<StepStats, TrainError> {
-        let (s, t, labels) = batch_tensors(batch, &self.device);
+        let (input, labels) = batch_tensors(batch, self.net.config().k, &self.device);
         let matched = batch.labels.iter().sum::<f32>();
-        let loss = batch_loss(&self.net, s, t, labels);
+        let loss = batch_loss(&self.net, input, labels);
         let value: f32 = loss.clone().into_scalar();
         if !value.is_finite() {
             return Err(TrainError::NonFinite(value, self.iteration));

@@ -4,10 +4,9 @@
 use std::path::PathBuf;
 use std::time::Instant;
 
-use burn::module::Module;
 use clap::Args;
-use glam::Vec3;
-use realreg::net::{BnMode, Bpnet, BpnetConfig, Matcher, Selection, cpu};
+use realreg::net::bench::bench_forward;
+use realreg::net::{BnMode, BpnetConfig, Matcher, Selection};
 use realreg::train::OptimConfig;
 use realreg::train::run::{RunConfig, run};
 use serde_json::json;
@@ -103,20 +102,17 @@ pub struct BenchNetArgs {
     /// softmax | sinkhorn.
     #[arg(long, default_value = "sinkhorn")]
     matcher: String,
+    /// Override the preset's embedding width d (FF = 2d) — for choosing sizes.
+    #[arg(long)]
+    emb_dims: Option<usize>,
+    /// Override the preset's attention heads.
+    #[arg(long)]
+    heads: Option<usize>,
+    /// Override the preset's DGCNN edge channels, e.g. 32,32,32,64.
+    #[arg(long, value_delimiter = ',')]
+    edge: Option<Vec<usize>>,
     #[arg(long)]
     json: bool,
-}
-
-/// Points on a unit-ish blob (deterministic): timing does not depend on the values.
-fn blob(n: usize, phase: f32) -> Vec<Vec3> {
-    (0..n)
-        .map(|i| {
-            let f = i as f32 * 0.618_034 + phase;
-            let z = 2.0 * ((i as f32 + 0.5) / n as f32) - 1.0;
-            let r = (1.0 - z * z).sqrt();
-            Vec3::new(r * (f * 6.283).cos(), r * (f * 6.283).sin(), z)
-        })
-        .collect()
 }
 
 /// Peak resident memory of this process in MiB (Linux `VmHWM`), if known.
@@ -145,35 +141,33 @@ pub fn bench_net(args: &BenchNetArgs) -> Result<bool, String> {
         m => return Err(format!("--matcher {m:?}: expected sinkhorn or softmax")),
     };
     config.selection = Selection::Hard;
-    let device = cpu();
-    device.seed(0);
-    let net = Bpnet::new(&config, &device).map_err(|e| e.to_string())?;
-    let (s, t) = (blob(args.source, 0.0), blob(args.target, 0.3));
-    let (st, tt) = Bpnet::pair_tensors(&s, &t, &device);
-    let mut times = Vec::new();
-    for i in 0..=args.repeat.max(1) {
-        let t0 = Instant::now();
-        let out = net.forward(st.clone(), tt.clone());
-        let _ = out.into_data();
-        if i > 0 {
-            times.push(t0.elapsed().as_secs_f64() * 1e3);
-        }
+    if let Some(d) = args.emb_dims {
+        (config.emb_dims, config.ff_dims) = (d, 2 * d);
+        config.size = realreg::net::NetSize::Custom;
     }
-    times.sort_by(f64::total_cmp);
-    let forward_ms = times[times.len() / 2];
-    let flops = config.flops(args.source, args.target);
-    let report = json!({
-        "preset": args.preset, "size": args.size, "matcher": args.matcher,
-        "forward_ms": forward_ms,
-        "forward_ms_min": times[0],
-        "gflops_per_pair": flops / 1e9,
-        "gflops_per_s": flops / 1e9 / (forward_ms / 1e3),
-        "params": net.num_params(),
-        "peak_rss_mib": peak_rss_mib(),
-        "threads": args.threads.max(1),
-        "points": [args.source, args.target],
-        "repeat": times.len(),
-    });
+    if let Some(h) = args.heads {
+        config.heads = h;
+        config.size = realreg::net::NetSize::Custom;
+    }
+    if let Some(e) = &args.edge {
+        config.edge_channels = e
+            .as_slice()
+            .try_into()
+            .map_err(|_| "--edge takes four channel counts".to_owned())?;
+        config.size = realreg::net::NetSize::Custom;
+    }
+    let start = Instant::now();
+    let b = bench_forward(&config, args.source, args.target, args.repeat, &mut || {
+        start.elapsed().as_secs_f64() * 1e3
+    })
+    .map_err(|e| e.to_string())?;
+    let mut report = serde_json::to_value(&b).map_err(|e| e.to_string())?;
+    if let Some(o) = report.as_object_mut() {
+        o.insert("preset".into(), json!(args.preset));
+        o.insert("matcher".into(), json!(args.matcher));
+        o.insert("threads".into(), json!(args.threads.max(1)));
+        o.insert("peak_rss_mib".into(), json!(peak_rss_mib()));
+    }
     if args.json {
         println!("{report}");
     } else {
