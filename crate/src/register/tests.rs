@@ -207,9 +207,76 @@ fn cli_run_reports_bop_names_and_gt_errors() {
     assert!(a1 < 0.5 * a0 && g["add_correct"] == true, "{g}");
     assert!((g["init"]["rotation_deg"].as_f64().unwrap() - 5.0).abs() < 0.05);
     args.method = Method::Bpnet;
+    args.weights = Some(root.join("no_such_weights.rrw"));
     let e = run(&args, &mut || 0.0).unwrap_err();
-    assert!(e.contains("bpnet is not available"), "{e}");
+    assert!(e.contains("no_such_weights.rrw"), "{e}");
+    args.weights =
+        Some(std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("src/net/fixtures/tiny.rrw"));
+    args.repeat = 1;
+    let out = run(&args, &mut || 0.0).unwrap();
+    assert_eq!(out["method"], "bpnet");
+    assert!(
+        out["weights"].as_str().unwrap().ends_with("tiny.rrw"),
+        "{out}"
+    );
+    assert_eq!(
+        out["cam_R_m2c"].as_array().map(|r| r.len()),
+        Some(9),
+        "{out}"
+    );
     args.target = TargetSource::Cloud(root.join("missing.ply"));
     assert!(run(&args, &mut || 0.0).unwrap_err().contains("missing.ply"));
     let _ = std::fs::remove_file(init);
+}
+
+#[cfg(feature = "net")]
+#[test]
+fn bpnet_on_lmo_returns_a_rigid_pose_in_camera_units_and_needs_a_network() {
+    use crate::net::{cpu, fixture};
+    let (model, target, _) = lmo();
+    let opts = RegisterOptions {
+        method: Method::Bpnet,
+        refine: Some(Refine::Icp),
+        ..Default::default()
+    };
+    let err = register(&model, &target, &opts).unwrap_err();
+    assert!(
+        matches!(
+            err,
+            RegisterError::MethodUnavailable {
+                method: Method::Bpnet,
+                ..
+            }
+        ),
+        "{err}"
+    );
+    // A small network with fixed weights (the shipped weights' accuracy is measured by the
+    // evaluation, not here): the pipeline must give a rigid pose near the observation.
+    let device = cpu();
+    let (net, _) =
+        crate::net::weights::from_bytes(fixture::WEIGHTS, Some(&fixture::tiny_config()), &device)
+            .unwrap();
+    let prepare = crate::prep::PrepareConfig::default();
+    let n = NetRef {
+        net: &net,
+        device: &device,
+        prepare: &prepare,
+    };
+    let r = register_with(&model, &target, &opts, Some(n), &mut || 0.0).unwrap();
+    for pose in [r.result.target_from_source, r.best().target_from_source] {
+        let rot = pose.rotation;
+        assert!((rot.determinant() - 1.0).abs() < 1e-3);
+        assert!(
+            (rot.transpose() * rot - glam::Mat3::IDENTITY)
+                .abs()
+                .to_cols_array()
+                .iter()
+                .all(|e| *e < 1e-3)
+        );
+        // Guideline 1 maps the pose back to millimetres: the model lands near the target.
+        let centre = target.centroid().unwrap();
+        let placed = pose.apply_point(model.centroid().unwrap());
+        assert!((placed - centre).length() < 150.0, "{placed} vs {centre}");
+    }
+    assert!(r.refined.is_some());
 }
