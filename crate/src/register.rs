@@ -17,8 +17,8 @@
 //! land; nothing falls back silently to another method.
 
 pub mod bop;
-// The CLI's library side loads network weights for `--method bpnet`.
-#[cfg(feature = "net")]
+// The CLI's library side: files, and network weights for `--method bpnet`.
+#[cfg(all(feature = "net", not(target_arch = "wasm32")))]
 pub mod cli;
 mod dispatch;
 mod method;

@@ -6,12 +6,15 @@
 //! CLI trains on the CPU device with rayon; the browser fine-tunes on its own mesh). The
 //! native driver with its log and checkpoint files is [`run`].
 
+// Files: native only (the browser keeps its weights as bytes).
+#[cfg(not(target_arch = "wasm32"))]
 mod checkpoint;
 mod validate;
 
 #[cfg(not(target_arch = "wasm32"))]
 pub mod run;
 
+#[cfg(not(target_arch = "wasm32"))]
 pub use checkpoint::{Checkpoint, CheckpointError};
 pub use validate::{ValidationStats, validate};
 
@@ -53,6 +56,7 @@ pub enum TrainError {
     Net(#[from] NetError),
     #[error("the loss became {0} at iteration {1}")]
     NonFinite(f32, usize),
+    #[cfg(not(target_arch = "wasm32"))]
     #[error(transparent)]
     Checkpoint(#[from] CheckpointError),
     #[error("bad training option: {0}")]

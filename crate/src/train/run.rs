@@ -103,7 +103,7 @@ pub fn run(cfg: &RunConfig, progress: &mut dyn FnMut(&Value)) -> Result<Option<V
         .map_err(|e| TrainError::Config(format!("cannot create {}: {e}", cfg.out.display())))?;
     let ckpt_dir = cfg.out.join("checkpoint");
     let device = cpu();
-    let (mut trainer, mut elapsed0) = match Checkpoint::read(&ckpt_dir)? {
+    let (mut trainer, elapsed0) = match Checkpoint::read(&ckpt_dir)? {
         Some(_) => {
             let (t, state) = Checkpoint::resume(&ckpt_dir, &device)?;
             (t, state.elapsed_s)
@@ -187,8 +187,6 @@ pub fn run(cfg: &RunConfig, progress: &mut dyn FnMut(&Value)) -> Result<Option<V
             break;
         }
     }
-    elapsed0 += start.elapsed().as_secs_f64();
-    let _ = elapsed0;
     Ok(last_val)
 }
 
