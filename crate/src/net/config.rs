@@ -68,14 +68,14 @@ pub struct SinkhornConfig {
     pub lambda: f32,
     /// The fixed score of every outlier-bin entry (0.01; not divided by λ, as the reference).
     pub bin_score: f32,
-    /// Absorb the scalings into the log potentials every this many iterations (5); 1 runs
+    /// Absorb the scalings into the log potentials every this many iterations (10); 1 runs
     /// the reference's log-domain loop ([`super::sinkhorn::log_sinkhorn`]).
     #[serde(default = "default_absorb_every")]
     pub absorb_every: usize,
 }
 
 fn default_absorb_every() -> usize {
-    5
+    10
 }
 
 impl Default for SinkhornConfig {

@@ -167,7 +167,7 @@ mod tests {
                 .into_data()
                 .try_to_vec()
                 .unwrap();
-            for absorb_every in [2, 5, 10] {
+            for absorb_every in [2, 5, 10, 25] {
                 let c = SinkhornConfig {
                     absorb_every,
                     ..SinkhornConfig::default()
@@ -215,7 +215,7 @@ mod tests {
     fn huge_scores_stay_finite() {
         for (scale, absorb_every) in [1e2f32, 1e3, 1e4]
             .into_iter()
-            .flat_map(|s| [(s, 1), (s, 5)])
+            .flat_map(|s| [(s, 1), (s, 5), (s, 10)])
         {
             let config = SinkhornConfig {
                 absorb_every,
