@@ -8,7 +8,16 @@ use glam::Vec3;
 use super::NetError;
 use super::config::{BpnetConfig, Matcher, Selection};
 use super::dgcnn::{Dgcnn, graph_tensor};
-use super::select::{MatchProbabilities, hard_select, pose_from_matches, weighted_pose};
+use super::select::{MatchProbabilities, hard_select_at_least, pose_from_matches, weighted_pose};
+
+/// Hard selection falls back to the most confident columns below this many matches.
+pub const MIN_MATCHES: usize = 16;
+
+/// Identity rotation, source centroid onto target centroid.
+fn centroid_alignment(source: &[Vec3], target: &[Vec3]) -> RigidTransform {
+    let mean = |p: &[Vec3]| p.iter().copied().sum::<Vec3>() / p.len().max(1) as f32;
+    RigidTransform::from_translation(mean(target) - mean(source))
+}
 use super::sinkhorn::log_sinkhorn;
 use super::transformer::Transformer;
 use crate::transform::RigidTransform;
@@ -87,6 +96,10 @@ pub struct Prediction {
     /// Correspondences that went into Kabsch (hard: kept columns; weighted: source rows
     /// with positive weight).
     pub correspondences: usize,
+    /// Hard selection kept fewer than [`MIN_MATCHES`] columns above its threshold, so the
+    /// pose comes from the most confident columns instead (see
+    /// [`super::select::hard_select_at_least`]): treat it as a rough initial guess.
+    pub low_confidence: bool,
     pub probabilities: MatchProbabilities,
 }
 
@@ -150,10 +163,19 @@ impl Bpnet {
             m: target.len(),
             has_bin: config.matcher == Matcher::Sinkhorn,
         };
+        let mut low_confidence = false;
         let (target_from_source, correspondences) = match config.selection {
             Selection::Hard => {
-                let matches = hard_select(&probabilities, config.hard_threshold);
-                (pose_from_matches(source, target, &matches)?, matches.len())
+                let (matches, fallback) =
+                    hard_select_at_least(&probabilities, config.hard_threshold, MIN_MATCHES);
+                low_confidence = fallback;
+                match pose_from_matches(source, target, &matches) {
+                    Ok(pose) => (pose, matches.len()),
+                    // An uninformative map (e.g. untrained weights): the centroid alignment,
+                    // flagged, so a refinement can still start from it.
+                    Err(_) if fallback => (centroid_alignment(source, target), 0),
+                    Err(e) => return Err(e.into()),
+                }
             }
             Selection::Weighted => {
                 let used = (0..probabilities.n)
@@ -165,6 +187,7 @@ impl Bpnet {
         Ok(Prediction {
             target_from_source,
             correspondences,
+            low_confidence,
             probabilities,
         })
     }

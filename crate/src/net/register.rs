@@ -16,6 +16,8 @@ pub struct NetEstimate {
     pub camera_from_model: RigidTransform,
     /// Correspondences that went into Kabsch.
     pub correspondences: usize,
+    /// See [`Prediction::low_confidence`].
+    pub low_confidence: bool,
     /// The prepared (normalised, fixed-size) clouds the network saw.
     pub prepared: PreparedPair,
 }
@@ -34,6 +36,7 @@ fn finish(prepared: PreparedPair, p: Prediction) -> NetEstimate {
     NetEstimate {
         camera_from_model: prepared.normalisation.to_original(&p.target_from_source),
         correspondences: p.correspondences,
+        low_confidence: p.low_confidence,
         prepared,
     }
 }

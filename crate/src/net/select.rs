@@ -63,6 +63,44 @@ pub fn hard_select(p: &MatchProbabilities, threshold: f32) -> Vec<Match> {
     out
 }
 
+/// [`hard_select`], or — when it keeps fewer than `min_keep` columns (an untrained or
+/// uncertain network that sends every column to the bin) — up to `min_keep` pairs taken
+/// greedily by non-bin probability, each source row and target column used once. The second
+/// value says whether the fallback was used.
+pub fn hard_select_at_least(
+    p: &MatchProbabilities,
+    threshold: f32,
+    min_keep: usize,
+) -> (Vec<Match>, bool) {
+    let kept = hard_select(p, threshold);
+    if kept.len() >= min_keep {
+        return (kept, false);
+    }
+    let mut all: Vec<Match> = (0..p.n)
+        .flat_map(|i| {
+            (0..p.m).map(move |j| Match {
+                source: i,
+                target: j,
+                probability: p.get(i, j),
+            })
+        })
+        .collect();
+    all.sort_by(|a, b| b.probability.total_cmp(&a.probability));
+    let (mut rows, mut cols) = (vec![false; p.n], vec![false; p.m]);
+    let mut out = Vec::with_capacity(min_keep);
+    for m in all {
+        if out.len() == min_keep {
+            break;
+        }
+        if !rows[m.source] && !cols[m.target] {
+            rows[m.source] = true;
+            cols[m.target] = true;
+            out.push(m);
+        }
+    }
+    (out, true)
+}
+
 /// Kabsch on the hard matches: `target_from_source`.
 pub fn pose_from_matches(
     source: &[Vec3],
@@ -130,6 +168,13 @@ mod tests {
             }]
         );
         assert_eq!(hard_select(&p, 0.0).len(), 2);
+        // Fewer than 3 kept: the best real row of the 3 most confident columns instead.
+        let (m, fallback) = hard_select_at_least(&p, 0.02, 3);
+        assert!(fallback);
+        let picked: Vec<(usize, usize)> = m.iter().map(|m| (m.source, m.target)).collect();
+        // Greedy, one use per row and column: (1, 0) at 0.9, then (0, 1) at 0.1.
+        assert_eq!(picked, vec![(1, 0), (0, 1)]);
+        assert!(!hard_select_at_least(&p, 0.0, 2).1);
     }
 
     fn cloud() -> Vec<Vec3> {

@@ -159,3 +159,37 @@ fn ground_truth_scores_give_the_exact_pose_through_sinkhorn_and_hard_selection()
     let (dr, dt) = est.difference(&pose);
     assert!(dr < 1e-2 && dt < 1e-5, "{dr} {dt}");
 }
+
+/// Slow (run with `--release -- --ignored`): the small network at full size (1024 / 768
+/// points) overfits one rendered pair well below the loss of an uninformative map.
+#[test]
+#[ignore]
+fn the_small_network_overfits_one_full_size_pair() {
+    let device = cpu().autodiff();
+    device.seed(1);
+    let mut generator = PairGenerator::new(
+        Corpus::procedural(),
+        PairConfig {
+            seed: 5,
+            ..PairConfig::default()
+        },
+    )
+    .unwrap();
+    let batch = generator.next_batch(1).unwrap();
+    let (input, labels) = crate::train::batch_tensors(&batch, 20, &device);
+    let mut net = Bpnet::new(&BpnetConfig::small(), &device).unwrap();
+    let mut optim = AdamConfig::new().init();
+    let mut losses = Vec::new();
+    let steps: usize = std::env::var("REALREG_OVERFIT_STEPS")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(40);
+    for _ in 0..steps {
+        let loss = loss::nll_loss(net.forward(input.clone()), labels.clone());
+        losses.push(loss.clone().into_scalar::<f32>());
+        let grads = GradientsParams::from_grads(loss.backward(), &net);
+        net = optim.step(1e-3, net, grads);
+    }
+    eprintln!("losses {losses:?}");
+    assert!(*losses.last().unwrap() < 0.6 * losses[0], "{losses:?}");
+}

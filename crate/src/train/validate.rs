@@ -15,8 +15,11 @@ pub struct ValidationStats {
     pub median_translation: f32,
     /// Fraction of pairs with rotation error under 5°, 10°, 30°.
     pub rotation_map: [f32; 3],
-    /// Pairs where selection kept fewer than 3 matches (counted as 180° / ∞ errors).
+    /// Pairs without a pose (degenerate matches; counted as 180° / ∞ errors).
     pub failures: usize,
+    /// Pairs whose hard selection fell back to the most confident columns
+    /// ([`crate::net::Prediction::low_confidence`]).
+    pub low_confidence: usize,
     pub mean_correspondences: f32,
 }
 
@@ -26,7 +29,7 @@ pub const ROTATION_THRESHOLDS_DEG: [f32; 3] = [5.0, 10.0, 30.0];
 pub fn validate(net: &Bpnet, pairs: &[TrainingPair], device: &Device) -> ValidationStats {
     let mut rot = Vec::with_capacity(pairs.len());
     let mut trans = Vec::with_capacity(pairs.len());
-    let (mut failures, mut corr) = (0, 0usize);
+    let (mut failures, mut corr, mut low) = (0, 0usize, 0);
     for p in pairs {
         match net.predict(&p.source.points, &p.target.points, device) {
             Ok(pred) => {
@@ -39,6 +42,7 @@ pub fn validate(net: &Bpnet, pairs: &[TrainingPair], device: &Device) -> Validat
                         .length(),
                 );
                 corr += pred.correspondences;
+                low += usize::from(pred.low_confidence);
             }
             Err(_) => {
                 failures += 1;
@@ -55,6 +59,7 @@ pub fn validate(net: &Bpnet, pairs: &[TrainingPair], device: &Device) -> Validat
         median_translation: median(&mut trans),
         rotation_map: map,
         failures,
+        low_confidence: low,
         mean_correspondences: corr as f32 / n,
     }
 }
