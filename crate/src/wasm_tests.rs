@@ -140,3 +140,10 @@ fn icp_through_the_js_surface() {
     assert!(out[16] > 0.99, "fitness {}", out[16]);
     assert!(crate::web::icp(&flat(&surface), &[], None, &[0.0; 16], 0.3, 30).is_err());
 }
+
+#[wasm_bindgen_test]
+fn bpnet_forward_in_wasm_matches_the_native_fixture() {
+    let device = crate::net::cpu();
+    let d = crate::net::fixture::max_deviation(&device);
+    assert!(d < 1e-4, "wasm forward deviates from native by {d}");
+}
