@@ -141,6 +141,138 @@ fn icp_through_the_js_surface() {
     assert!(crate::web::icp(&flat(&surface), &[], None, &[0.0; 16], 0.3, 30).is_err());
 }
 
+/// The `code` property of a JS error from the surface.
+fn code_of(e: &wasm_bindgen::JsValue) -> String {
+    js_sys::Reflect::get(e, &"code".into())
+        .ok()
+        .and_then(|c| c.as_string())
+        .unwrap_or_default()
+}
+
+fn js_object(entries: &[(&str, wasm_bindgen::JsValue)]) -> wasm_bindgen::JsValue {
+    let o = js_sys::Object::new();
+    for (k, v) in entries {
+        js_sys::Reflect::set(&o, &(*k).into(), v).expect("plain object");
+    }
+    o.into()
+}
+
+fn js_numbers(v: &[f64]) -> wasm_bindgen::JsValue {
+    v.iter()
+        .map(|&x| wasm_bindgen::JsValue::from_f64(x))
+        .collect::<js_sys::Array>()
+        .into()
+}
+
+#[wasm_bindgen_test]
+fn options_objects_reject_unknown_fields_with_a_code() {
+    use wasm_bindgen::JsCast;
+    let k = js_numbers(&[500.0, 0.0, 1.5, 0.0, 500.0, 1.0, 0.0, 0.0, 1.0]);
+    let depth = vec![1000u16; 12];
+    let ok = js_object(&[("width", 4.into()), ("height", 3.into()), ("K", k.clone())]);
+    let xyz = crate::web::depth_to_points_with(&depth, None, ok.unchecked_into())
+        .ok()
+        .expect("valid options");
+    assert_eq!(xyz.len(), 36);
+    // serde-wasm-bindgen alone would ignore `scale`: the surface checks the keys itself.
+    let typo = js_object(&[
+        ("width", 4.into()),
+        ("height", 3.into()),
+        ("K", k.clone()),
+        ("scale", 2.into()),
+    ]);
+    let e = crate::web::depth_to_points_with(&depth, None, typo.unchecked_into())
+        .err()
+        .expect("unknown field");
+    assert_eq!(code_of(&e), "INVALID_INPUT");
+    let wrong_type = js_object(&[("width", "4".into()), ("height", 3.into()), ("K", k)]);
+    let e = crate::web::depth_to_points_with(&depth, None, wrong_type.unchecked_into())
+        .err()
+        .expect("ill-typed field");
+    assert_eq!(code_of(&e), "INVALID_INPUT");
+    let e = crate::web::load_mesh(b"OFF\n3 1 0\n", "gltf")
+        .err()
+        .expect("format");
+    assert_eq!(code_of(&e), "UNKNOWN_METHOD");
+}
+
+#[wasm_bindgen_test]
+fn registrar_runs_stages_and_answers_coded_errors() {
+    use wasm_bindgen::JsCast;
+    let surface: Vec<Vec3> = (0..900)
+        .map(|i| {
+            let (x, y) = ((i % 30) as f32 * 0.1, (i / 30) as f32 * 0.1);
+            Vec3::new(x, y, 0.3 * (2.0 * x).sin() * (1.5 * y).cos())
+        })
+        .collect();
+    let truth = RigidTransform::from_axis_angle(
+        Vec3::new(0.2, 1.0, 0.4),
+        0.05,
+        Vec3::new(0.03, -0.02, 0.04),
+    );
+    let moved: Vec<Vec3> = surface.iter().map(|&p| truth.apply_point(p)).collect();
+    let flat = crate::cloud::flatten;
+    let reg = crate::web::WasmRegistrar::new();
+    let opts = js_object(&[
+        ("method", "icp".into()),
+        ("voxelSize", 0.05.into()),
+        ("maxCorrespondenceDistance", 0.3.into()),
+    ]);
+    let job = reg
+        .begin(
+            &flat(&surface),
+            None,
+            &flat(&moved),
+            None,
+            Some(RigidTransform::IDENTITY.to_cols_array().to_vec()),
+            opts.unchecked_into(),
+            "register",
+        )
+        .ok()
+        .expect("valid input");
+    assert_eq!(
+        job.stages().ok().expect("stages"),
+        vec!["register".to_owned()]
+    );
+    job.run().ok().expect("icp runs");
+    let r = job.result().ok().expect("result");
+    let m: js_sys::Float32Array = js_sys::Reflect::get(&r, &"cameraFromModel".into())
+        .expect("field")
+        .dyn_into()
+        .expect("a Float32Array");
+    let fit = RigidTransform::from_cols_slice(&m.to_vec(), 1e-3).expect("rigid");
+    let (rot_deg, dt) = fit.difference(&truth);
+    assert!(
+        rot_deg < 0.1 && dt < 5e-3,
+        "rotation {rot_deg}°, translation {dt}"
+    );
+    // Unknown method, empty and ragged clouds, BPNet without weights: coded errors.
+    let bad = |method: &str, model: &[f32], target: &[f32]| {
+        let o = js_object(&[("method", method.into())]);
+        let e = reg
+            .begin(
+                model,
+                None,
+                target,
+                None,
+                None,
+                o.unchecked_into(),
+                "register",
+            )
+            .err()
+            .expect("an error");
+        code_of(&e)
+    };
+    let (s, t) = (flat(&surface), flat(&moved));
+    assert_eq!(bad("sift", &s, &t), "UNKNOWN_METHOD");
+    assert_eq!(bad("icp", &[], &t), "INVALID_INPUT");
+    assert_eq!(bad("icp", &s, &t[..7]), "INVALID_INPUT");
+    assert_eq!(bad("bpnet", &s, &t), "METHOD_UNAVAILABLE");
+    let mut nan = t.clone();
+    nan[5] = f32::NAN;
+    assert_eq!(bad("icp", &s, &nan), "INVALID_INPUT");
+}
+
 #[wasm_bindgen_test]
 fn bpnet_forward_in_wasm_matches_the_native_fixture() {
     let device = crate::net::cpu();

@@ -1,0 +1,228 @@
+//! Options objects at the JS boundary: camelCase, defaults, unknown fields rejected
+//! (serde-wasm-bindgen). Large buffers never travel inside them. The TypeScript shapes are in
+//! the typescript custom section of `web.rs` (the facade re-exports friendlier ones).
+
+use serde::Deserialize;
+use wasm_bindgen::{JsCast, JsValue};
+
+use super::error::{Code, WebError, WebResult};
+use crate::register::{Method, Refine};
+
+/// Reads an options object; `undefined` / `null` give the defaults.
+pub fn parse<T: for<'de> Deserialize<'de> + Default>(value: JsValue, what: &str) -> WebResult<T> {
+    if value.is_undefined() || value.is_null() {
+        return Ok(T::default());
+    }
+    parse_required(value, what)
+}
+
+/// Reads an options object that has required fields. serde-wasm-bindgen reads a struct by
+/// looking up its own field names, so `deny_unknown_fields` never sees the others: the keys
+/// are checked here against the struct's (renamed) fields first.
+pub fn parse_required<T: for<'de> Deserialize<'de>>(value: JsValue, what: &str) -> WebResult<T> {
+    if value.is_undefined() || value.is_null() {
+        return Err(WebError::invalid(format!("{what} needs an options object")));
+    }
+    if !value.is_object() || js_sys::Array::is_array(&value) {
+        return Err(WebError::invalid(format!(
+            "{what} options must be an object"
+        )));
+    }
+    let fields = field_names::<T>();
+    let keys = js_sys::Object::keys(value.unchecked_ref::<js_sys::Object>());
+    for key in keys.iter().filter_map(|k| k.as_string()) {
+        if !fields.contains(&key.as_str()) {
+            return Err(WebError::invalid(format!(
+                "{what} options: unknown field `{key}`, expected one of {}",
+                fields.join(", ")
+            )));
+        }
+    }
+    serde_wasm_bindgen::from_value(value)
+        .map_err(|e| WebError::invalid(format!("{what} options: {e}")))
+}
+
+/// The field names serde's derive gives a struct (after renaming), read by asking the
+/// derived `Deserialize` to deserialize from a deserializer that only records them.
+fn field_names<T: for<'de> Deserialize<'de>>() -> &'static [&'static str] {
+    struct Fields<'a>(&'a mut &'static [&'static str]);
+    #[derive(Debug)]
+    struct Stop;
+    impl std::fmt::Display for Stop {
+        fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+            f.write_str("field names recorded")
+        }
+    }
+    impl std::error::Error for Stop {}
+    impl serde::de::Error for Stop {
+        fn custom<M: std::fmt::Display>(_: M) -> Self {
+            Stop
+        }
+    }
+    impl<'de> serde::Deserializer<'de> for Fields<'_> {
+        type Error = Stop;
+        fn deserialize_any<V: serde::de::Visitor<'de>>(self, _: V) -> Result<V::Value, Stop> {
+            Err(Stop)
+        }
+        fn deserialize_struct<V: serde::de::Visitor<'de>>(
+            self,
+            _: &'static str,
+            fields: &'static [&'static str],
+            _: V,
+        ) -> Result<V::Value, Stop> {
+            *self.0 = fields;
+            Err(Stop)
+        }
+        serde::forward_to_deserialize_any! {
+            bool i8 i16 i32 i64 i128 u8 u16 u32 u64 u128 f32 f64 char str string bytes
+            byte_buf option unit unit_struct newtype_struct seq tuple tuple_struct map enum
+            identifier ignored_any
+        }
+    }
+    let mut fields: &'static [&'static str] = &[];
+    let _ = T::deserialize(Fields(&mut fields));
+    fields
+}
+
+/// Options of `depthToPoints`.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(rename_all = "camelCase", deny_unknown_fields)]
+pub struct DepthOptions {
+    pub width: usize,
+    pub height: usize,
+    /// Row-major 3×3 pinhole intrinsics.
+    #[serde(rename = "K")]
+    pub k: Vec<f64>,
+    #[serde(default = "one")]
+    pub depth_scale: f32,
+    #[serde(default)]
+    pub erode_mask_px: u32,
+    #[serde(default)]
+    pub max_distance_from_median: Option<f32>,
+}
+
+fn one() -> f32 {
+    1.0
+}
+
+/// Options of `visibleMask` (BOP toolkit's rule, δ in the depth's metric unit).
+#[derive(Clone, Debug, Deserialize)]
+#[serde(rename_all = "camelCase", deny_unknown_fields)]
+pub struct VisibleMaskOptions {
+    pub width: usize,
+    pub height: usize,
+    #[serde(rename = "K")]
+    pub k: Vec<f64>,
+    #[serde(default = "one")]
+    pub depth_scale: f32,
+    /// Default 15 (BOP: millimetres).
+    #[serde(default = "fifteen")]
+    pub delta: f32,
+}
+
+fn fifteen() -> f32 {
+    15.0
+}
+
+/// Options of `Registrar.register` / `refinePose` (the facade strips `onProgress`, `signal`
+/// and passes the start pose separately).
+#[derive(Clone, Debug, Default, Deserialize)]
+#[serde(rename_all = "camelCase", deny_unknown_fields)]
+pub struct RegisterOpts {
+    /// `icp`, `icp-plane`, `fgr`, `ransac`, `teaser`, `bpnet` (`dcp`, `prnet`, `idam`: later).
+    pub method: Option<String>,
+    /// `"icp"`, or `"none"` / `null` for no refinement.
+    #[serde(default)]
+    pub refine: Option<String>,
+    pub seed: Option<u64>,
+    pub voxel_size: Option<f32>,
+    pub max_correspondence_distance: Option<f32>,
+    pub iterations: Option<usize>,
+    /// BPNet's input sizes after preparation (defaults 1024 / 768).
+    pub num_source: Option<usize>,
+    pub num_target: Option<usize>,
+}
+
+impl RegisterOpts {
+    /// The method; `default` when none is given.
+    pub fn method(&self, default: Method) -> WebResult<Method> {
+        match &self.method {
+            None => Ok(default),
+            Some(name) => name
+                .parse()
+                .map_err(|e: crate::register::ParseMethodError| {
+                    WebError::new(Code::UnknownMethod, e.to_string())
+                }),
+        }
+    }
+
+    /// The refinement; `default` when the field is absent.
+    pub fn refine(&self, default: Option<Refine>) -> WebResult<Option<Refine>> {
+        match self.refine.as_deref() {
+            None => Ok(default),
+            Some("none") | Some("") => Ok(None),
+            Some(name) => name
+                .parse()
+                .map(Some)
+                .map_err(|e: crate::register::ParseMethodError| {
+                    WebError::new(Code::UnknownMethod, e.to_string())
+                }),
+        }
+    }
+}
+
+/// Options of `Registrar.trainer` (the facade passes the mesh arrays separately).
+#[derive(Clone, Debug, Deserialize)]
+#[serde(rename_all = "camelCase", deny_unknown_fields)]
+pub struct TrainOpts {
+    /// Optimiser steps (default 20).
+    #[serde(default = "twenty")]
+    pub iters: usize,
+    /// Pairs per step (default 4).
+    #[serde(default = "four")]
+    pub batch: usize,
+    #[serde(default)]
+    pub seed: u64,
+    /// Adam's learning rate (default 1e-4: fine-tuning).
+    #[serde(default = "small_lr")]
+    pub learning_rate: f64,
+    #[serde(default = "decay")]
+    pub weight_decay: f64,
+    /// Source / target points per pair (defaults 1024 / 768).
+    pub num_source: Option<usize>,
+    pub num_target: Option<usize>,
+    /// Surface samples per pair before voxelisation (default 4096).
+    pub surface_samples: Option<usize>,
+    /// Start from fresh weights instead of the loaded ones (default false).
+    #[serde(default)]
+    pub from_scratch: bool,
+}
+
+impl Default for TrainOpts {
+    fn default() -> Self {
+        TrainOpts {
+            iters: twenty(),
+            batch: four(),
+            seed: 0,
+            learning_rate: small_lr(),
+            weight_decay: decay(),
+            num_source: None,
+            num_target: None,
+            surface_samples: None,
+            from_scratch: false,
+        }
+    }
+}
+
+fn twenty() -> usize {
+    20
+}
+fn four() -> usize {
+    4
+}
+fn small_lr() -> f64 {
+    1e-4
+}
+fn decay() -> f64 {
+    1e-4
+}

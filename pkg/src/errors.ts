@@ -1,0 +1,105 @@
+/**
+ * Errors of the package: every error thrown is a `RealregError` (an `Error`) with a stable
+ * string `code`. The codes are relied on by code outside the project: keep them.
+ */
+
+/** The stable error codes (see README, "Errors"). */
+export type ErrorCode =
+  | "INVALID_INPUT"
+  | "INVALID_FILE"
+  | "UNKNOWN_METHOD"
+  | "METHOD_UNAVAILABLE"
+  | "REGISTRATION_FAILED"
+  | "WEIGHTS_INVALID"
+  | "BACKEND_UNAVAILABLE"
+  | "TRAINING_FAILED"
+  | "ABORTED"
+  | "NOT_INITIALISED"
+  | "BUSY"
+  | "WORKER_FAILED"
+  | "INTERNAL";
+
+export const ERROR_CODES: readonly ErrorCode[] = [
+  "INVALID_INPUT",
+  "INVALID_FILE",
+  "UNKNOWN_METHOD",
+  "METHOD_UNAVAILABLE",
+  "REGISTRATION_FAILED",
+  "WEIGHTS_INVALID",
+  "BACKEND_UNAVAILABLE",
+  "TRAINING_FAILED",
+  "ABORTED",
+  "NOT_INITIALISED",
+  "BUSY",
+  "WORKER_FAILED",
+  "INTERNAL",
+];
+
+export class RealregError extends Error {
+  readonly code: ErrorCode;
+  constructor(code: ErrorCode, message: string, options?: { cause?: unknown }) {
+    super(message, options);
+    this.code = code;
+    // `AbortError` for cancellations, as fetch and DOM APIs name theirs.
+    this.name = code === "ABORTED" ? "AbortError" : "RealregError";
+  }
+}
+
+/** An `AbortError` (code `ABORTED`) for an aborted signal. */
+export function abortError(signal?: AbortSignal): RealregError {
+  const reason = signal?.reason;
+  const why = reason instanceof Error ? `: ${reason.message}` : typeof reason === "string" ? `: ${reason}` : "";
+  return new RealregError("ABORTED", `the operation was aborted${why}`, { cause: reason });
+}
+
+export function throwIfAborted(signal?: AbortSignal): void {
+  if (signal?.aborted) throw abortError(signal);
+}
+
+/** Any thrown value as a RealregError: the wasm side's coded errors keep their code; a
+ * wasm trap (a bug, never expected for bad input) becomes INTERNAL. */
+export function toRealregError(e: unknown): RealregError {
+  if (e instanceof RealregError) return e;
+  if (e instanceof Error) {
+    const code = (e as { code?: unknown }).code;
+    if (typeof code === "string" && (ERROR_CODES as readonly string[]).includes(code)) {
+      return new RealregError(code as ErrorCode, e.message);
+    }
+    if (e.name === "AbortError") return new RealregError("ABORTED", e.message, { cause: e });
+    const trap = typeof WebAssembly !== "undefined" && e instanceof WebAssembly.RuntimeError;
+    return new RealregError("INTERNAL", `${trap ? "wasm trap" : e.name}: ${e.message}`, { cause: e });
+  }
+  return new RealregError("INTERNAL", String(e), { cause: e });
+}
+
+/** Runs `f`, rethrowing what it throws as a RealregError. */
+export function guard<T>(f: () => T): T {
+  try {
+    return f();
+  } catch (e) {
+    throw toRealregError(e);
+  }
+}
+
+export async function guardAsync<T>(f: () => Promise<T>): Promise<T> {
+  try {
+    return await f();
+  } catch (e) {
+    throw toRealregError(e);
+  }
+}
+
+/** What crosses a Worker boundary for an error (custom properties do not survive cloning). */
+export interface SerializedError {
+  code: ErrorCode;
+  message: string;
+}
+
+export function serializeError(e: unknown): SerializedError {
+  const r = toRealregError(e);
+  return { code: r.code, message: r.message };
+}
+
+export function deserializeError(s: SerializedError): RealregError {
+  return new RealregError(s.code, s.message);
+}

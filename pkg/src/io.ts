@@ -1,0 +1,201 @@
+/** Parsers, back-projection and pose helpers: synchronous functions over the CPU module
+ * (call `await init()` first in browsers; node initialises on first use). */
+
+import { RealregError, guard } from "./errors.js";
+import { rawSync } from "./wasm.js";
+import type {
+  Cloud,
+  DepthImage,
+  DepthToPointsOptions,
+  MaskImage,
+  Matrix4,
+  Mesh,
+  ModelInput,
+  SceneInput,
+  VisibleMaskOptions,
+} from "./types.js";
+
+export type MeshFormat = "off" | "ply" | "obj" | "stl";
+export type CloudFormat = "ply" | "pcd";
+
+/** Bytes from what callers have: `Uint8Array`, `ArrayBuffer`, any `ArrayBufferView`. */
+export function bytesOf(b: unknown, what: string): Uint8Array {
+  if (b instanceof Uint8Array) return b;
+  if (b instanceof ArrayBuffer) return new Uint8Array(b);
+  if (ArrayBuffer.isView(b)) return new Uint8Array(b.buffer, b.byteOffset, b.byteLength);
+  throw new RealregError("INVALID_INPUT", `${what} must be a Uint8Array or an ArrayBuffer, not ${describe(b)}`);
+}
+
+export function describe(v: unknown): string {
+  if (v === null) return "null";
+  if (Array.isArray(v)) return "an Array";
+  if (ArrayBuffer.isView(v)) return `a ${v.constructor.name}`;
+  return typeof v === "object" ? `an object (${(v as object).constructor?.name ?? "Object"})` : `a ${typeof v}`;
+}
+
+/** A `Float32Array` of `length` numbers (when given) from a typed array or number array. */
+export function f32(v: unknown, what: string, length?: number): Float32Array {
+  let out: Float32Array;
+  if (v instanceof Float32Array) out = v;
+  else if (Array.isArray(v) || (ArrayBuffer.isView(v) && !(v instanceof DataView)))
+    out = Float32Array.from(v as ArrayLike<number>);
+  else throw new RealregError("INVALID_INPUT", `${what} must be a Float32Array (xyz interleaved), not ${describe(v)}`);
+  if (length !== undefined && out.length !== length)
+    throw new RealregError("INVALID_INPUT", `${what} has ${out.length} numbers, expected ${length}`);
+  return out;
+}
+
+function numbers(v: unknown, what: string, length: number): number[] {
+  if (!(Array.isArray(v) || ArrayBuffer.isView(v)))
+    throw new RealregError("INVALID_INPUT", `${what} must be ${length} numbers, not ${describe(v)}`);
+  const a = Array.from(v as ArrayLike<number>, Number);
+  if (a.length !== length) throw new RealregError("INVALID_INPUT", `${what} has ${a.length} numbers, expected ${length}`);
+  return a;
+}
+
+/** Options objects: `undefined` entries dropped (they mean "default"). */
+export function clean(o: Record<string, unknown>): Record<string, unknown> {
+  const out: Record<string, unknown> = {};
+  for (const [k, v] of Object.entries(o)) if (v !== undefined) out[k] = v;
+  return out;
+}
+
+export function isMesh(m: unknown): m is Mesh {
+  return typeof m === "object" && m !== null && (m as Mesh).kind === "mesh";
+}
+
+/** Parses a mesh file (OFF, PLY, OBJ, STL). */
+export function loadMesh(bytes: Uint8Array | ArrayBuffer, format: MeshFormat): Mesh {
+  const b = bytesOf(bytes, "bytes");
+  return guard(() => {
+    const m = rawSync().loadMesh(b, String(format));
+    try {
+      return { kind: "mesh", vertices: m.vertices, triangles: m.triangles };
+    } finally {
+      m.free();
+    }
+  });
+}
+
+/** Parses a point cloud file (PLY, PCD): xyz interleaved. */
+export function loadCloud(bytes: Uint8Array | ArrayBuffer, format: CloudFormat): Float32Array {
+  const b = bytesOf(bytes, "bytes");
+  return guard(() => rawSync().loadCloud(b, String(format)));
+}
+
+/** Decodes a 16-bit depth PNG. */
+export function readDepthPng(bytes: Uint8Array | ArrayBuffer): DepthImage {
+  const b = bytesOf(bytes, "bytes");
+  return guard(() => rawSync().readDepthPng(b));
+}
+
+/** Decodes a mask PNG (8- or 16-bit; non-zero = set). */
+export function readMaskPng(bytes: Uint8Array | ArrayBuffer): MaskImage {
+  const b = bytesOf(bytes, "bytes");
+  return guard(() => rawSync().readMaskPng(b));
+}
+
+function depthArgs(depth: Uint16Array | DepthImage, o: { width?: number; height?: number }) {
+  let data: Uint16Array;
+  let width = o.width;
+  let height = o.height;
+  if (depth instanceof Uint16Array) data = depth;
+  else if (typeof depth === "object" && depth !== null && (depth as DepthImage).data instanceof Uint16Array) {
+    data = (depth as DepthImage).data;
+    width ??= (depth as DepthImage).width;
+    height ??= (depth as DepthImage).height;
+  } else throw new RealregError("INVALID_INPUT", `depth must be a Uint16Array or a DepthImage, not ${describe(depth)}`);
+  if (width === undefined || height === undefined)
+    throw new RealregError("INVALID_INPUT", "depth is a bare Uint16Array: give width and height");
+  return { data, width, height };
+}
+
+function maskArg(mask: Uint8Array | MaskImage | undefined): Uint8Array | undefined {
+  if (mask === undefined || mask === null) return undefined;
+  if (mask instanceof Uint8Array) return mask;
+  if (typeof mask === "object" && (mask as MaskImage).data instanceof Uint8Array) return (mask as MaskImage).data;
+  throw new RealregError("INVALID_INPUT", `mask must be a Uint8Array or a MaskImage, not ${describe(mask)}`);
+}
+
+/** Back-projects a depth image into camera-frame points (xyz interleaved; zero depth and
+ * masked-out pixels are skipped). */
+export function depthToPoints(depth: Uint16Array | DepthImage, options: DepthToPointsOptions): Float32Array {
+  if (typeof options !== "object" || options === null)
+    throw new RealregError("INVALID_INPUT", "depthToPoints needs an options object with K");
+  const { mask, width: _w, height: _h, K, ...rest } = options;
+  const d = depthArgs(depth, options);
+  const m = maskArg(mask);
+  return guard(() =>
+    rawSync().depthToPointsWith(d.data, m, clean({ ...rest, width: d.width, height: d.height, K: numbers(K, "K", 9) }) as never),
+  );
+}
+
+/** `count` area-weighted surface samples of a mesh with their face normals (seeded). */
+export function sampleSurface(mesh: Mesh, count = 50_000, seed = 0): Cloud {
+  if (!isMesh(mesh)) throw new RealregError("INVALID_INPUT", `mesh must be what loadMesh returns, not ${describe(mesh)}`);
+  return guard(() => {
+    const s = rawSync().sampleSurface(mesh.vertices, mesh.triangles, count, BigInt(Math.trunc(seed)));
+    return { kind: "cloud", points: s.points, normals: s.normals.length ? s.normals : undefined };
+  });
+}
+
+/** The pixels where `mesh`, posed at `cameraFromModel`, is visible in `depth` (the BOP
+ * toolkit's rule: rendered, and the measurement not more than `delta` in front of it). */
+export function visibleMask(mesh: Mesh, depth: Uint16Array | DepthImage, options: VisibleMaskOptions): Uint8Array {
+  if (!isMesh(mesh)) throw new RealregError("INVALID_INPUT", `mesh must be what loadMesh returns, not ${describe(mesh)}`);
+  if (typeof options !== "object" || options === null)
+    throw new RealregError("INVALID_INPUT", "visibleMask needs an options object with K and cameraFromModel");
+  const { cameraFromModel, width: _w, height: _h, K, ...rest } = options;
+  const d = depthArgs(depth, options);
+  const pose = f32(cameraFromModel, "cameraFromModel", 16);
+  return guard(() =>
+    rawSync().visibleMask(d.data, mesh.vertices, mesh.triangles, pose, clean({ ...rest, width: d.width, height: d.height, K: numbers(K, "K", 9) }) as never),
+  );
+}
+
+/** The column-major 4×4 of a BOP pose (`cam_R_m2c` row-major 9, `cam_t_m2c` 3). */
+export function poseFromBop(rotation: ArrayLike<number>, translation: ArrayLike<number>): Float32Array {
+  const R = numbers(rotation, "rotation", 9);
+  const t = numbers(translation, "translation", 3);
+  // prettier-ignore
+  return new Float32Array([
+    R[0], R[3], R[6], 0,
+    R[1], R[4], R[7], 0,
+    R[2], R[5], R[8], 0,
+    t[0], t[1], t[2], 1,
+  ]);
+}
+
+/** BOP's `cam_R_m2c` (row-major 9) and `cam_t_m2c` (3) of a column-major 4×4. */
+export function poseToBop(m: Matrix4): { rotation: number[]; translation: number[] } {
+  const a = numbers(m, "matrix", 16);
+  return {
+    rotation: [a[0], a[4], a[8], a[1], a[5], a[9], a[2], a[6], a[10]],
+    translation: [a[12], a[13], a[14]],
+  };
+}
+
+/** A model cloud: meshes are surface-sampled (cached per mesh object). */
+const sampled = new WeakMap<Mesh, Map<string, Cloud>>();
+
+export function modelCloud(model: ModelInput, samples = 50_000, seed = 0): Cloud {
+  if (isMesh(model)) {
+    let byKey = sampled.get(model);
+    if (!byKey) sampled.set(model, (byKey = new Map()));
+    const key = `${samples}:${seed}`;
+    let c = byKey.get(key);
+    if (!c) byKey.set(key, (c = sampleSurface(model, samples, seed)));
+    return c;
+  }
+  return cloudOf(model, "model");
+}
+
+export function cloudOf(c: SceneInput | ModelInput, what: string): Cloud {
+  if (c instanceof Float32Array) return { points: c };
+  if (typeof c === "object" && c !== null && "points" in c) {
+    const cc = c as Cloud;
+    return { points: f32(cc.points, `${what}.points`), normals: cc.normals === undefined ? undefined : f32(cc.normals, `${what}.normals`) };
+  }
+  if (Array.isArray(c) || ArrayBuffer.isView(c)) return { points: f32(c, what) };
+  throw new RealregError("INVALID_INPUT", `${what} must be a Float32Array (xyz interleaved), a cloud { points }, or a mesh, not ${describe(c)}`);
+}

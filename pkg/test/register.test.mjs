@@ -1,0 +1,185 @@
+// Registration through the built package on the real LM-O frame (object 5, scene 2, image 3):
+// classical ICP from a start 5° / 10 mm off the ground truth lands within ADD-0.1d (the
+// native test's settings: 6 mm voxels, 20 mm correspondences); BPNet returns a valid pose
+// (or, with the random stand-in weights, a clean REGISTRATION_FAILED); progress, abort,
+// bad input and recovery.
+import { test } from "node:test";
+import assert from "node:assert/strict";
+import { Registrar, ERROR_CODES } from "realreg";
+import { lmoObject, perturbed, add, isRigid, expectCode, mul } from "./lmo.mjs";
+
+const o = lmoObject(5);
+const reg = await Registrar.create();
+const trained = !reg.weights?.notes?.random_init;
+const start = perturbed(o.gtPose);
+
+test("bundled weights load by default", () => {
+  assert.equal(reg.backend, "cpu");
+  assert.equal(reg.weights.model, "bpnet");
+  assert.equal(reg.weights.preset, "small");
+});
+
+test("ICP from a start 5° / 10 mm off GT lands within ADD-0.1d", async () => {
+  const a0 = add(o.mesh.vertices, start, o.gtPose);
+  const r = await reg.register(o.mesh, o.points, {
+    method: "icp",
+    refine: "none",
+    initCameraFromModel: start,
+    voxelSize: 6,
+    maxCorrespondenceDistance: 20,
+  });
+  const a1 = add(o.mesh.vertices, r.cameraFromModel, o.gtPose);
+  assert.ok(a1 < 0.1 * o.diameter, `ADD ${a0.toFixed(2)} → ${a1.toFixed(2)} mm, threshold ${0.1 * o.diameter}`);
+  assert.ok(a1 < 0.5 * a0, `ADD ${a0} → ${a1}`);
+  assert.ok(r.fitness > 0.2 && r.fitness <= 1 && r.inliers > 100 && r.inlierRmse > 0 && r.inlierRmse < 20);
+  assert.equal(r.method, "icp");
+  assert.equal(r.refine, null);
+  assert.equal(r.voxelSize, 6);
+  assert.equal(r.maxCorrespondenceDistance, 20);
+  assert.ok(r.modelPoints > r.targetPoints && r.targetPoints > 300);
+  assert.ok(r.timingsMs.total > 0 && r.timingsMs.method > 0);
+  // cameraFromModel is column-major and agrees with the BOP rotation / translation.
+  assert.ok(isRigid(r.cameraFromModel));
+  const m = r.cameraFromModel;
+  assert.deepEqual(r.translation, [m[12], m[13], m[14]]);
+  assert.deepEqual(r.rotation, [m[0], m[4], m[8], m[1], m[5], m[9], m[2], m[6], m[10]]);
+});
+
+test("refinePose and ICP refinement after a method", async () => {
+  const r = await reg.refinePose(o.mesh, { points: o.points }, { initCameraFromModel: start, voxelSize: 6, maxCorrespondenceDistance: 20 });
+  assert.ok(add(o.mesh.vertices, r.cameraFromModel, o.gtPose) < 0.1 * o.diameter);
+  const p = await reg.refinePose(o.mesh, o.points, { initCameraFromModel: Array.from(start), method: "icp-plane", voxelSize: 6, maxCorrespondenceDistance: 20 });
+  assert.equal(p.method, "icp-plane");
+  assert.ok(add(o.mesh.vertices, p.cameraFromModel, o.gtPose) < 0.1 * o.diameter);
+  const c = await reg.register(o.mesh, o.points, { method: "icp", refine: "icp", initCameraFromModel: start });
+  assert.equal(c.refine, "icp");
+  assert.ok(c.coarse && isRigid(c.coarse.cameraFromModel));
+});
+
+test("the global classical methods run on the real frame (accuracy as it comes)", async () => {
+  // DESIGN.md: FPFH-based methods are expected to fail on this frame; check they answer.
+  for (const method of ["fgr", "ransac", "teaser"]) {
+    const opts = { method, refine: "icp", seed: 1, iterations: method === "ransac" ? 5000 : undefined };
+    try {
+      const r = await reg.register(o.mesh, o.points, opts);
+      assert.ok(isRigid(r.cameraFromModel), method);
+    } catch (e) {
+      assert.equal(e.code, "REGISTRATION_FAILED", `${method}: ${e.message}`);
+    }
+  }
+});
+
+test("BPNet returns a valid pose on the LM-O object", async () => {
+  const events = [];
+  let r;
+  try {
+    r = await reg.register(o.mesh, o.points, { method: "bpnet", onProgress: (e) => events.push(e) });
+  } catch (e) {
+    // A random network may select fewer than 3 matches: then a clean error, not a trap.
+    assert.ok(!trained, `trained weights must give a pose: ${e.code} ${e.message}`);
+    assert.equal(e.code, "REGISTRATION_FAILED", e.message);
+    return;
+  }
+  assert.ok(isRigid(r.cameraFromModel));
+  assert.equal(r.method, "bpnet");
+  assert.equal(r.refine, "icp");
+  assert.ok(r.correspondences >= 3, `${r.correspondences} correspondences`);
+  assert.deepEqual(events.map((e) => e.stage), ["prepare", "network", "refine", "done"]);
+  assert.deepEqual(events.map((e) => e.step), [0, 1, 2, 3]);
+  assert.ok(events.every((e) => e.steps === 3));
+  // The pose puts the model in front of the camera, near the observation.
+  assert.ok(r.translation[2] > 500 && r.translation[2] < 1500, `t = ${r.translation}`);
+  if (trained) {
+    const a = add(o.mesh.vertices, r.cameraFromModel, o.gtPose);
+    console.log(`BPNet + ICP on LM-O object 5: ADD ${a.toFixed(1)} mm (0.1d = ${(0.1 * o.diameter).toFixed(1)})`);
+  }
+});
+
+test("progress events arrive in order; abort stops with an AbortError", async () => {
+  const events = [];
+  await reg.register(o.mesh, o.points, { method: "icp", initCameraFromModel: start, onProgress: (e) => events.push(e) });
+  assert.deepEqual(events, [
+    { stage: "register", step: 0, steps: 1 },
+    { stage: "done", step: 1, steps: 1 },
+  ]);
+  // Aborted before the start.
+  const c0 = new AbortController();
+  c0.abort();
+  const e0 = await expectCode(reg.register(o.mesh, o.points, { method: "icp", signal: c0.signal }), "ABORTED");
+  assert.equal(e0.name, "AbortError");
+  // Aborted between BPNet's stages: no stage after the abort runs.
+  const c1 = new AbortController();
+  const seen = [];
+  const e1 = await expectCode(
+    reg.register(o.mesh, o.points, {
+      method: "bpnet",
+      signal: c1.signal,
+      onProgress: (e) => {
+        seen.push(e.stage);
+        if (e.stage === "network") c1.abort(new Error("user cancelled"));
+      },
+    }),
+    "ABORTED",
+    /user cancelled/,
+  );
+  assert.equal(e1.name, "AbortError");
+  assert.deepEqual(seen, ["prepare", "network"]);
+  // Aborted from a timer while the stages run (the signal is checked between them).
+  const c2 = new AbortController();
+  const p = reg.register(o.mesh, o.points, { method: "bpnet", signal: c2.signal });
+  setTimeout(() => c2.abort(), 0);
+  await expectCode(p, "ABORTED");
+});
+
+test("bad input throws coded Errors (never a wasm trap) and the registrar keeps working", async () => {
+  const pts = o.points;
+  const mesh = o.mesh;
+  await expectCode(reg.register(new Float32Array(0), pts, { method: "icp" }), "INVALID_INPUT", /model is empty/);
+  await expectCode(reg.register(mesh, new Float32Array(0), { method: "icp" }), "INVALID_INPUT", /target is empty/);
+  await expectCode(reg.register(mesh, new Float32Array(7), { method: "icp" }), "INVALID_INPUT", /not a multiple of 3/);
+  const nan = pts.slice();
+  nan[40] = NaN;
+  await expectCode(reg.register(mesh, nan, { method: "icp" }), "INVALID_INPUT", /point 13 has a non-finite/);
+  await expectCode(reg.register(mesh, pts, { method: "icp", voxelSize: -1 }), "INVALID_INPUT", /voxel/);
+  await expectCode(reg.register(mesh, pts, { method: "icp", voxelSize: NaN }), "INVALID_INPUT");
+  await expectCode(reg.register(mesh, pts, { method: "icp", voxelsize: 6 }), "INVALID_INPUT", /unknown field `voxelsize`/);
+  await expectCode(reg.register(mesh, pts, { method: "icp", seed: -1 }), "INVALID_INPUT", /seed/);
+  await expectCode(reg.register(mesh, pts, { method: "sift" }), "UNKNOWN_METHOD", /"sift".*icp, icp-plane/);
+  await expectCode(reg.register(mesh, pts, { refine: "fgr" }), "UNKNOWN_METHOD");
+  await expectCode(reg.register(mesh, pts, { method: "dcp" }), "METHOD_UNAVAILABLE");
+  await expectCode(reg.register(mesh, pts, { initCameraFromModel: new Float32Array(15), method: "icp" }), "INVALID_INPUT", /16/);
+  const sheared = new Float32Array([2, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1]);
+  await expectCode(reg.register(mesh, pts, { initCameraFromModel: sheared, method: "icp" }), "INVALID_INPUT");
+  await expectCode(reg.register({ points: pts, normals: new Float32Array(3) }, pts, { method: "icp" }), "INVALID_INPUT", /normals/);
+  await expectCode(reg.register("mesh", pts), "INVALID_INPUT");
+  await expectCode(reg.refinePose(mesh, pts, {}), "INVALID_INPUT", /initCameraFromModel/);
+  await expectCode(reg.refinePose(mesh, pts, { initCameraFromModel: start, method: "ransac" }), "UNKNOWN_METHOD");
+  await expectCode(reg.loadWeights(new Uint8Array([1, 2, 3])), "WEIGHTS_INVALID");
+  await expectCode(Registrar.create({ backend: "cuda" }), "INVALID_INPUT");
+  await expectCode(Registrar.create({ weigths: null }), "INVALID_INPUT", /unknown field `weigths`/);
+  // WebGPU where there is none: a readable error, or the CPU when asked to fall back.
+  await expectCode(Registrar.create({ backend: "webgpu", weights: null }), "BACKEND_UNAVAILABLE", /navigator.gpu/);
+  const fb = await Registrar.create({ backend: "webgpu", fallback: "cpu", weights: null });
+  assert.equal(fb.backend, "cpu");
+  assert.match(fb.fallbackReason, /navigator.gpu/);
+  await expectCode(fb.register(mesh, pts, { method: "bpnet" }), "METHOD_UNAVAILABLE", /weights/);
+  fb.free();
+  await expectCode(fb.register(mesh, pts, { method: "icp" }), "INVALID_INPUT", /freed/);
+  // The registrar still works after all of that (weights included).
+  assert.equal(reg.weights.model, "bpnet");
+  const r = await reg.register(mesh, pts, { method: "icp", initCameraFromModel: start, voxelSize: 6, maxCorrespondenceDistance: 20 });
+  assert.ok(add(mesh.vertices, r.cameraFromModel, o.gtPose) < 0.1 * o.diameter);
+  assert.ok(ERROR_CODES.includes("ABORTED") && ERROR_CODES.includes("INVALID_INPUT") && ERROR_CODES.includes("UNKNOWN_METHOD"));
+});
+
+test("matchProbabilities: the (N + 1) × (M + 1) Sinkhorn map with its bins", async () => {
+  const n = 64, m = 48;
+  const cloud = (k, phase) => Float32Array.from({ length: 3 * k }, (_, i) => Math.sin(i * 0.37 + phase));
+  const p = await reg.matchProbabilities(cloud(n, 0), cloud(m, 1));
+  assert.deepEqual([p.rows, p.cols], [n + 1, m + 1]);
+  assert.equal(p.values.length, (n + 1) * (m + 1));
+  // Real-point entries are probabilities; the bin–bin entry carries the leftover mass.
+  assert.ok(p.values.every((v) => Number.isFinite(v) && v >= 0));
+  for (let i = 0; i < n; i++) for (let j = 0; j < m; j++) assert.ok(p.values[i * (m + 1) + j] <= 1 + 1e-5);
+  await expectCode(reg.matchProbabilities(new Float32Array(3), cloud(m, 1)), "INVALID_INPUT", /3 to 4096/);
+});
