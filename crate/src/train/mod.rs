@@ -154,9 +154,10 @@ impl Trainer {
             return Err(TrainError::NonFinite(value, self.iteration));
         }
         let grads = GradientsParams::from_grads(loss.backward(), &self.net);
-        let stand_in = placeholder(&self.net);
-        let net = std::mem::replace(&mut self.net, stand_in);
-        self.net = self.optim.step(self.config.learning_rate, net, grads);
+        // A module clone shares its parameter handles; the optimiser returns the updated one.
+        self.net = self
+            .optim
+            .step(self.config.learning_rate, self.net.clone(), grads);
         self.iteration += 1;
         // Label mass per pair = matches + unmatched rows + unmatched columns = N + M − matches.
         let (b, n, m) = (batch.batch as f32, batch.n as f32, batch.m as f32);
@@ -178,10 +179,4 @@ impl Trainer {
     pub fn inference_net(&self) -> Bpnet {
         self.net.valid()
     }
-}
-
-/// A stand-in while the optimiser consumes the network (a clone shares the parameter
-/// handles; it is overwritten before anyone sees it).
-fn placeholder(net: &Bpnet) -> Bpnet {
-    net.clone()
 }
