@@ -672,4 +672,15 @@ impl WasmTrainer {
     pub fn finish(&self) -> Result<Vec<u8>, JsValue> {
         Ok(self.state.try_borrow_mut().map_err(|_| busy())?.finish()?)
     }
+
+    /// `finish` with asynchronous parameter readbacks (required on WebGPU).
+    #[wasm_bindgen(js_name = finishAsync)]
+    pub fn finish_async(&self) -> js_sys::Promise {
+        let state = self.state.clone();
+        wasm_bindgen_futures::future_to_promise(async move {
+            let mut job = state.try_borrow_mut().map_err(|_| busy())?;
+            let bytes = job.finish_async().await?;
+            Ok(js_sys::Uint8Array::from(bytes.as_slice()).into())
+        })
+    }
 }

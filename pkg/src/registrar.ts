@@ -202,7 +202,7 @@ export class Registrar {
         await yieldToEventLoop();
       }
       throwIfAborted(signal);
-      const weights = guard(() => t.finish());
+      const weights = needsAsync ? ((await guardAsync(() => t.finishAsync())) as Uint8Array) : guard(() => t.finish());
       return { weights, weightsInfo: this.weights as WeightsInfo, losses: Array.from(guard(() => t.losses())) };
     } finally {
       free(t);

@@ -105,11 +105,33 @@ async function main() {
   }
   log(`register on webgpu: ${JSON.stringify({ stages, ms: rg.ms, poseDiff: result.poseDiff, err: result.registerGpu })}`);
 
-  // Fine-tuning steps on WebGPU (asynchronous loss readback).
-  const tr = await ticking(() =>
-    gpu.trainer({ mesh, iters: 1, batch: 1, numSource: 64, numTarget: 48, surfaceSamples: 512 }).catch((e) => ({ error: `${e.code}: ${e.message}` })),
-  );
-  result.trainer = tr.value.error ?? { losses: tr.value.losses, ms: tr.ms, ticks: tr.ticks };
+  // Fine-tuning on WebGPU (forward, backward and Adam on the GPU; the loss and, at the end,
+  // the parameters read back asynchronously) against the same steps on the CPU: same
+  // weights, same seed, so the same synthetic pairs and the same losses.
+  const topts = { mesh, iters: 2, batch: 1, numSource: 64, numTarget: 48, surfaceSamples: 512, seed: 9 };
+  const tc = await cpu.trainer(topts).catch((e) => ({ error: `${e.code}: ${e.message}` }));
+  const tr = await ticking(() => gpu.trainer(topts).catch((e) => ({ error: `${e.code}: ${e.message}` })));
+  if (tc.error || tr.value.error) {
+    result.trainer = { cpu: tc.error ?? "ok", webgpu: tr.value.error ?? "ok" };
+  } else {
+    // The fine-tuned networks, each on its own backend, on the forward input of above.
+    const pc = await cpu.matchProbabilities(source, target);
+    const pg = await gpu.matchProbabilities(source, target);
+    let tunedDiff = 0;
+    for (let i = 0; i < pc.values.length; i++) tunedDiff = Math.max(tunedDiff, Math.abs(pc.values[i] - pg.values[i]));
+    let changed = 0;
+    for (let i = 0; i < pc.values.length; i++) changed = Math.max(changed, Math.abs(pg.values[i] - g.value.values[i]));
+    result.trainer = {
+      lossesCpu: tc.losses,
+      lossesWebgpu: tr.value.losses,
+      backendNote: tr.value.weightsInfo.notes.backend,
+      weightsBytes: [tc.weights.length, tr.value.weights.length],
+      tunedDiff,
+      changed,
+      ms: tr.ms,
+      ticks: tr.ticks,
+    };
+  }
   log(`trainer on webgpu: ${JSON.stringify(result.trainer)}`);
   return result;
 }

@@ -43,7 +43,7 @@ try {
   page.on("console", (m) => console.log(`[page] ${m.text()}`));
   page.on("pageerror", (e) => console.log(`[page error] ${e.message}`));
   await page.goto(url);
-  await page.waitForFunction(() => window.__result, null, { timeout: 300_000, polling: 500 });
+  await page.waitForFunction(() => window.__result, null, { timeout: 900_000, polling: 500 });
   result = await page.evaluate(() => window.__result);
   console.log((await page.textContent("#log")).trim());
 } finally {
@@ -60,7 +60,14 @@ const checks = [
   [result.workerTicks >= result.workerForwardMs / 20, `the page kept running during the worker's WebGPU forward (${result.workerTicks} ticks in ${Math.round(result.workerForwardMs)} ms)`],
   [result.registerStages.join() === "prepare,network,refine,done", `register stages ${result.registerStages}`],
   [!result.registerGpu || result.registerGpu === result.registerCpu, `register on WebGPU: ${result.registerGpu ?? "a pose"}`],
-  [typeof result.trainer === "object", `fine-tuning on WebGPU: ${JSON.stringify(result.trainer)}`],
+  [
+    (() => {
+      const t = result.trainer;
+      const close = (a, b) => a.length === b.length && a.every((v, i) => Math.abs(v - b[i]) <= 1e-3 * Math.max(1, Math.abs(v)));
+      return !!t.lossesWebgpu && t.backendNote === "webgpu" && close(t.lossesWebgpu, t.lossesCpu) && t.tunedDiff <= 1e-3 && t.changed > 0;
+    })(),
+    `fine-tuning on WebGPU: the CPU's losses to 1e-3, the tuned networks agree, the weights changed: ${JSON.stringify(result.trainer)}`,
+  ],
 ];
 for (const [ok, what] of checks) console.log(`${ok ? "ok" : "not ok"} - ${what}`);
 const failed = checks.filter(([ok]) => !ok).length;

@@ -124,6 +124,45 @@ fn weights_round_trip_and_reject_corruption_and_mismatches() {
     assert!(err.to_string().contains("small"), "{err}");
 }
 
+/// Polls a future that completes without waiting (the CPU device's readbacks).
+fn ready<F: std::future::Future>(f: F) -> F::Output {
+    let mut f = std::pin::pin!(f);
+    let mut cx = std::task::Context::from_waker(std::task::Waker::noop());
+    match f.as_mut().poll(&mut cx) {
+        std::task::Poll::Ready(v) => v,
+        std::task::Poll::Pending => panic!("a CPU readback did not complete at once"),
+    }
+}
+
+#[test]
+fn async_weights_export_equals_the_synchronous_one_also_with_running_statistics() {
+    let device = cpu();
+    device.seed(5);
+    /// Shifts every float tensor, running statistics included, away from its initial value.
+    struct Shift;
+    impl burn::module::ModuleMapper for Shift {
+        fn map_float<const D: usize>(
+            &mut self,
+            param: burn::module::Param<Tensor<D>>,
+        ) -> burn::module::Param<Tensor<D>> {
+            let (id, t, _) = param.consume();
+            burn::module::Param::initialized(id, t + 0.25)
+        }
+    }
+    for bn in [BnMode::Current, BnMode::Running] {
+        let config = BpnetConfig {
+            bn,
+            ..tiny_config()
+        };
+        let net = Bpnet::new(&config, &device).unwrap().map(&mut Shift);
+        let notes: serde_json::Map<_, _> = [("k".to_owned(), 1.into())].into_iter().collect();
+        let sync = weights::to_bytes(&net, notes.clone()).unwrap();
+        let asynchronous = ready(weights::to_bytes_async(&net, notes)).unwrap();
+        assert_eq!(sync.len(), asynchronous.len(), "{bn:?}");
+        assert!(sync == asynchronous, "{bn:?}: the exports differ");
+    }
+}
+
 #[test]
 fn ground_truth_scores_give_the_exact_pose_through_sinkhorn_and_hard_selection() {
     // Scores that are large on the GT assignment: Sinkhorn then hard selection keeps exactly

@@ -88,6 +88,83 @@ pub fn to_bytes(
     Ok(out)
 }
 
+/// [`to_bytes`] for a network on a device whose readbacks must be awaited (burn-wgpu in a
+/// browser, where a synchronous read traps): every parameter and running statistic is read
+/// with `into_data_async`, in module order, into a copy of the network whose tensors live on
+/// the CPU device, which is then written. The bytes equal `to_bytes` of the same network.
+pub async fn to_bytes_async(
+    net: &Bpnet,
+    notes: serde_json::Map<String, serde_json::Value>,
+) -> Result<Vec<u8>, WeightsError> {
+    use burn::module::{ModuleMapper, ModuleVisitor, Param, ParamId};
+    use burn::tensor::{Tensor, TensorData};
+
+    /// Every float tensor of the module, flattened, with its shape and parameter id.
+    struct Collect(Vec<(Tensor<1>, Vec<usize>, ParamId)>);
+    impl ModuleVisitor for Collect {
+        fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
+            let t = param.val();
+            let dims = t.dims().to_vec();
+            self.0.push((t.flatten::<1>(0, D - 1), dims, param.id));
+        }
+    }
+    /// Replaces the float tensors, in the same order (checked by id), with the host data.
+    struct Fill {
+        data: std::vec::IntoIter<(TensorData, ParamId)>,
+        device: Device,
+        error: Option<String>,
+    }
+    impl ModuleMapper for Fill {
+        fn map_float<const D: usize>(&mut self, param: Param<Tensor<D>>) -> Param<Tensor<D>> {
+            let (own_id, tensor, _) = param.consume();
+            match self.data.next() {
+                Some((d, id))
+                    if id == own_id && d.shape().as_slice() == tensor.dims().as_slice() =>
+                {
+                    Param::initialized(id, Tensor::from_data(d, &self.device))
+                }
+                _ => {
+                    self.error
+                        .get_or_insert_with(|| "parameter order or shapes differ".into());
+                    Param::initialized(own_id, tensor)
+                }
+            }
+        }
+    }
+
+    let mut collect = Collect(Vec::new());
+    net.visit(&mut collect);
+    let mut data = Vec::with_capacity(collect.0.len());
+    for (tensor, dims, id) in collect.0 {
+        let d = tensor
+            .into_data_async()
+            .await
+            .map_err(|e| WeightsError::Record(format!("parameter readback: {e:?}")))?;
+        let values = d
+            .try_to_vec::<f32>()
+            .map_err(|e| WeightsError::Record(format!("parameter readback: {e:?}")))?;
+        data.push((TensorData::new(values, dims), id));
+    }
+    let cpu = super::cpu();
+    let mut fill = Fill {
+        data: data.into_iter(),
+        device: cpu.clone(),
+        error: None,
+    };
+    // A clone keeps every id (running statistics included); the mapper swaps its tensors for
+    // host ones.
+    let host = net.clone().map(&mut fill);
+    if let Some(e) = fill
+        .error
+        .or(fill.data.next().map(|_| "parameters left over".into()))
+    {
+        return Err(WeightsError::Record(format!(
+            "copying to the CPU device: {e}"
+        )));
+    }
+    to_bytes(&host, notes)
+}
+
 /// Splits and checks a weights file: its header and payload.
 pub fn read_header(bytes: &[u8]) -> Result<(WeightsHeader, &[u8]), WeightsError> {
     if bytes.len() < 12 || &bytes[..8] != MAGIC {

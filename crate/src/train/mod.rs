@@ -13,6 +13,8 @@ mod validate;
 
 #[cfg(not(target_arch = "wasm32"))]
 pub mod run;
+#[cfg(all(test, not(target_arch = "wasm32")))]
+mod tests;
 
 #[cfg(not(target_arch = "wasm32"))]
 pub use checkpoint::{Checkpoint, CheckpointError};
@@ -61,6 +63,8 @@ pub enum TrainError {
     Checkpoint(#[from] CheckpointError),
     #[error("bad training option: {0}")]
     Config(String),
+    #[error("reading the loss back from the device: {0}")]
+    Readback(String),
 }
 
 /// What one step did.
@@ -144,12 +148,43 @@ impl Trainer {
         })
     }
 
-    /// One optimiser step on `batch`.
+    /// One optimiser step on `batch` (a synchronous loss readback).
     pub fn step_on(&mut self, batch: &Batch) -> Result<StepStats, TrainError> {
-        let (input, labels) = batch_tensors(batch, self.net.config().k, &self.device);
-        let matched = batch.labels.iter().sum::<f32>();
-        let loss = batch_loss(&self.net, input, labels);
+        let loss = self.loss_on(batch);
         let value: f32 = loss.clone().into_scalar();
+        self.apply(batch, loss, value)
+    }
+
+    /// [`Trainer::step_on`] with the loss read back asynchronously: the form for devices
+    /// whose readbacks must be awaited (burn-wgpu in a browser).
+    pub async fn step_on_async(&mut self, batch: &Batch) -> Result<StepStats, TrainError> {
+        let loss = self.loss_on(batch);
+        let data = loss
+            .clone()
+            .into_data_async()
+            .await
+            .map_err(|e| TrainError::Readback(format!("{e:?}")))?;
+        let value = data
+            .try_to_vec::<f32>()
+            .map_err(|e| TrainError::Readback(format!("{e:?}")))?
+            .first()
+            .copied()
+            .ok_or_else(|| TrainError::Readback("an empty loss tensor".into()))?;
+        self.apply(batch, loss, value)
+    }
+
+    fn loss_on(&self, batch: &Batch) -> Tensor<1> {
+        let (input, labels) = batch_tensors(batch, self.net.config().k, &self.device);
+        batch_loss(&self.net, input, labels)
+    }
+
+    /// Backward pass and optimiser step for the loss of `batch`, whose value is `value`.
+    fn apply(
+        &mut self,
+        batch: &Batch,
+        loss: Tensor<1>,
+        value: f32,
+    ) -> Result<StepStats, TrainError> {
         if !value.is_finite() {
             return Err(TrainError::NonFinite(value, self.iteration));
         }
@@ -160,6 +195,7 @@ impl Trainer {
             .step(self.config.learning_rate, self.net.clone(), grads);
         self.iteration += 1;
         // Label mass per pair = matches + unmatched rows + unmatched columns = N + M − matches.
+        let matched = batch.labels.iter().sum::<f32>();
         let (b, n, m) = (batch.batch as f32, batch.n as f32, batch.m as f32);
         let matches = ((n + m) * b - matched).max(0.0);
         Ok(StepStats {

@@ -3,11 +3,9 @@
 //! registrar's device, one step per call so the JS side reports progress and can abort
 //! between steps.
 //!
-//! On a WebGPU registrar the steps run on burn's CPU device for now: a training step on
-//! burn-wgpu in the browser reaches a synchronous readback inside burn (backward/optimiser;
-//! the panic "Failed to read tensor data synchronously"), which traps in wasm. The fine-tuned
-//! weights are then loaded onto the WebGPU device. [`TrainJob::step_async`] is kept for the
-//! day the whole step can be awaited.
+//! The steps run on the registrar's device. On WebGPU every readback is awaited (a
+//! synchronous one traps in wasm): the loss in [`TrainJob::step_async`], the parameters in
+//! [`TrainJob::finish_async`].
 
 use std::rc::Rc;
 
@@ -40,8 +38,8 @@ fn train_error(e: TrainError) -> WebError {
 }
 
 /// The device the steps run on (see the module docs).
-fn train_device(_engine: &Engine) -> burn::tensor::Device {
-    crate::net::cpu()
+fn train_device(engine: &Engine) -> burn::tensor::Device {
+    engine.device.clone()
 }
 
 impl TrainJob {
@@ -107,10 +105,9 @@ impl TrainJob {
         self.losses.len()
     }
 
-    /// Whether the steps need [`TrainJob::step_async`] (never, while training runs on the CPU
-    /// device; see the module docs).
+    /// Whether the steps and the finish need their `_async` forms (on WebGPU).
     pub fn needs_async(&self) -> bool {
-        false
+        self.engine.backend != Backend::Cpu
     }
 
     fn check_left(&self) -> WebResult<()> {
@@ -139,41 +136,29 @@ impl TrainJob {
         Ok(self.stats(s.loss))
     }
 
-    /// One optimiser step with an asynchronous loss readback (any device).
+    /// One optimiser step with an asynchronous loss readback (required on WebGPU). The
+    /// CPU-only build steps synchronously (its readbacks complete at once), which keeps the
+    /// asynchronous machinery out of the smaller artifact.
     pub async fn step_async(&mut self) -> WebResult<JsValue> {
-        use burn::optim::GradientsParams;
-        self.check_left()?;
-        let t = &mut self.trainer;
-        let batch = self
-            .pairs
-            .next_batch(t.config.batch)
-            .map_err(|e| train_error(e.into()))?;
-        let (input, labels) = crate::train::batch_tensors(&batch, t.net.config().k, &t.device);
-        let loss = crate::train::batch_loss(&t.net, input, labels);
-        let data = loss
-            .clone()
-            .into_data_async()
-            .await
-            .map_err(|e| WebError::new(Code::Internal, format!("loss readback: {e:?}")))?;
-        let value = data
-            .try_to_vec::<f32>()
-            .ok()
-            .and_then(|v| v.first().copied())
-            .ok_or_else(|| WebError::new(Code::Internal, "loss readback: no value"))?;
-        if !value.is_finite() {
-            return Err(train_error(TrainError::NonFinite(value, t.iteration)));
+        #[cfg(not(feature = "webgpu"))]
+        return self.step();
+        #[cfg(feature = "webgpu")]
+        {
+            self.check_left()?;
+            let batch = self
+                .pairs
+                .next_batch(self.trainer.config.batch)
+                .map_err(|e| train_error(e.into()))?;
+            let s = self
+                .trainer
+                .step_on_async(&batch)
+                .await
+                .map_err(train_error)?;
+            Ok(self.stats(s.loss))
         }
-        let grads = GradientsParams::from_grads(loss.backward(), &t.net);
-        let stand_in = t.net.clone();
-        let net = std::mem::replace(&mut t.net, stand_in);
-        t.net = t.optim.step(t.config.learning_rate, net, grads);
-        t.iteration += 1;
-        Ok(self.stats(value))
     }
 
-    /// The fine-tuned weights as a weights file; the registrar uses them from now on.
-    pub fn finish(&mut self) -> WebResult<Vec<u8>> {
-        let net = self.trainer.inference_net();
+    fn notes(&self) -> serde_json::Map<String, serde_json::Value> {
         let mut notes = serde_json::Map::new();
         notes.insert("fine_tuned".into(), true.into());
         notes.insert("iterations".into(), self.losses.len().into());
@@ -182,16 +167,38 @@ impl TrainJob {
         if let Some(l) = self.losses.last() {
             notes.insert("last_loss".into(), (*l as f64).into());
         }
-        notes.insert("trained_on".into(), "cpu".into());
-        let bytes = weights::to_bytes(&net, notes).map_err(super::error::weights_error)?;
-        if self.engine.backend == Backend::Cpu {
-            let (header, _) = weights::read_header(&bytes).map_err(super::error::weights_error)?;
-            self.engine.set_net(net, header, bytes.clone());
-        } else {
-            // Onto the registrar's (WebGPU) device.
-            self.engine.load_weights(&bytes)?;
-        }
+        notes
+    }
+
+    /// Makes the fine-tuned network (already on the registrar's device) the registrar's.
+    fn install(&self, net: crate::net::Bpnet, bytes: &[u8]) -> WebResult<()> {
+        let (header, _) = weights::read_header(bytes).map_err(super::error::weights_error)?;
+        self.engine.set_net(net, header, bytes.to_vec());
+        Ok(())
+    }
+
+    /// The fine-tuned weights as a weights file; the registrar uses them from now on.
+    pub fn finish(&mut self) -> WebResult<Vec<u8>> {
+        let net = self.trainer.inference_net();
+        let bytes = weights::to_bytes(&net, self.notes()).map_err(super::error::weights_error)?;
+        self.install(net, &bytes)?;
         Ok(bytes)
+    }
+
+    /// [`TrainJob::finish`] with asynchronous parameter readbacks (required on WebGPU; the
+    /// CPU-only build finishes synchronously, as in [`TrainJob::step_async`]).
+    pub async fn finish_async(&mut self) -> WebResult<Vec<u8>> {
+        #[cfg(not(feature = "webgpu"))]
+        return self.finish();
+        #[cfg(feature = "webgpu")]
+        {
+            let net = self.trainer.inference_net();
+            let bytes = weights::to_bytes_async(&net, self.notes())
+                .await
+                .map_err(super::error::weights_error)?;
+            self.install(net, &bytes)?;
+            Ok(bytes)
+        }
     }
 
     pub fn losses(&self) -> Vec<f32> {
