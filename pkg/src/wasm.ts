@@ -66,12 +66,13 @@ export function webgpuModule(): Promise<Raw> {
       let mod: Raw;
       try {
         // A literal specifier, so bundlers split the WebGPU glue into its own chunk.
+        // A CPU-only build ships a stand-in here whose import throws.
         // @ts-ignore -- the artifact may be absent at compile time (a CPU-only build)
         mod = (await import("./wasm/webgpu/realreg.js")) as Raw;
       } catch (e) {
         throw new RealregError(
           "BACKEND_UNAVAILABLE",
-          "this build of the package has no WebGPU artifact (dist/wasm/webgpu): build it with `bash scripts/build-pkg --webgpu`",
+          "this build of the package has no WebGPU artifact (dist/wasm/webgpu): build it with `bash scripts/build-pkg` (without --cpu)",
           { cause: e },
         );
       }

@@ -1,6 +1,7 @@
 // The WebGPU test in headless Chromium (TOOLCHAIN.md's flags: --enable-unsafe-webgpu and no
 // --disable-gpu, page on http://127.0.0.1 → a SwiftShader adapter): BPNet forward on WebGPU
-// equals the CPU result within 1e-3, with asynchronous readbacks only.
+// equals the CPU result within 1e-3, with asynchronous readbacks only; fine-tuning on WebGPU
+// gives the CPU's losses and network.
 //   node tests/browser/run.mjs        (needs pkg/dist with the WebGPU artifact, /usr/bin/chromium)
 import { existsSync } from "node:fs";
 import path from "node:path";

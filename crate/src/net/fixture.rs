@@ -86,3 +86,15 @@ mod tests {
         assert!(d < 1e-4, "native forward deviates by {d}");
     }
 }
+
+/// Polls a future that completes without waiting (the CPU device's readbacks), for tests of
+/// the `_async` forms natively.
+#[cfg(test)]
+pub(crate) fn ready<F: std::future::Future>(f: F) -> F::Output {
+    let mut f = std::pin::pin!(f);
+    let mut cx = std::task::Context::from_waker(std::task::Waker::noop());
+    match f.as_mut().poll(&mut cx) {
+        std::task::Poll::Ready(v) => v,
+        std::task::Poll::Pending => panic!("a CPU readback did not complete at once"),
+    }
+}

@@ -8,7 +8,7 @@ use glam::Vec3;
 use super::*;
 use crate::synth::{Corpus, PairConfig, PairGenerator};
 
-use super::fixture::tiny_config;
+use super::fixture::{ready, tiny_config};
 
 fn points(n: usize, phase: f32) -> Vec<Vec3> {
     (0..n)
@@ -122,16 +122,6 @@ fn weights_round_trip_and_reject_corruption_and_mismatches() {
     let err = weights::from_bytes(&bytes, Some(&BpnetConfig::small()), &device).unwrap_err();
     assert!(matches!(err, WeightsError::Mismatch { .. }), "{err}");
     assert!(err.to_string().contains("small"), "{err}");
-}
-
-/// Polls a future that completes without waiting (the CPU device's readbacks).
-fn ready<F: std::future::Future>(f: F) -> F::Output {
-    let mut f = std::pin::pin!(f);
-    let mut cx = std::task::Context::from_waker(std::task::Waker::noop());
-    match f.as_mut().poll(&mut cx) {
-        std::task::Poll::Ready(v) => v,
-        std::task::Poll::Pending => panic!("a CPU readback did not complete at once"),
-    }
 }
 
 #[test]

@@ -5,7 +5,7 @@ use glam::Vec3;
 
 use super::*;
 use crate::mesh::Mesh;
-use crate::net::fixture::tiny_config;
+use crate::net::fixture::{ready, tiny_config};
 use crate::net::{cpu, weights};
 use crate::synth::{PairConfig, PairGenerator};
 
@@ -50,16 +50,6 @@ fn max_diff(a: &[f32], b: &[f32]) -> f32 {
         .zip(b)
         .map(|(x, y)| (x - y).abs())
         .fold(0.0, f32::max)
-}
-
-/// Polls a future that completes without waiting (the CPU device's readbacks).
-fn ready<F: std::future::Future>(f: F) -> F::Output {
-    let mut f = std::pin::pin!(f);
-    let mut cx = std::task::Context::from_waker(std::task::Waker::noop());
-    match f.as_mut().poll(&mut cx) {
-        std::task::Poll::Ready(v) => v,
-        std::task::Poll::Pending => panic!("a CPU readback did not complete at once"),
-    }
 }
 
 #[test]
