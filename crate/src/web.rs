@@ -510,14 +510,9 @@ impl WasmRegistrar {
                 }
             }
             let input = net.pair_input(&s, &t, &engine.device);
-            let data = net
-                .forward(input)
-                .into_data_async()
+            let values: Vec<f32> = crate::net::read_f32(net.forward(input))
                 .await
-                .map_err(|e| WebError::new(Code::Internal, format!("readback: {e:?}")))?;
-            let values: Vec<f32> = data
-                .try_to_vec::<f32>()
-                .map_err(|e| WebError::new(Code::Internal, format!("readback: {e:?}")))?
+                .map_err(|e| WebError::new(Code::Internal, format!("readback: {e}")))?
                 .into_iter()
                 .map(f32::exp)
                 .collect();

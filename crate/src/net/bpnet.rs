@@ -230,14 +230,9 @@ impl Bpnet {
         device: &Device,
     ) -> Result<Prediction, NetError> {
         Self::check_input(source, target)?;
-        let data = self
-            .forward(self.pair_input(source, target, device))
-            .into_data_async()
+        let values = super::read_f32(self.forward(self.pair_input(source, target, device)))
             .await
-            .map_err(|e| NetError::Readback(format!("{e:?}")))?;
-        let values = data
-            .try_to_vec::<f32>()
-            .map_err(|e| NetError::Readback(format!("{e:?}")))?;
+            .map_err(NetError::Readback)?;
         self.finish(source, target, values)
     }
 }

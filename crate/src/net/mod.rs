@@ -57,5 +57,15 @@ pub fn cpu() -> burn::tensor::Device {
     burn::tensor::Device::flex()
 }
 
+/// The values of `tensor`, read back to the host without blocking (required on WebGPU in a
+/// browser, where a synchronous readback traps); the error is the readback's message.
+pub async fn read_f32<const D: usize>(tensor: burn::tensor::Tensor<D>) -> Result<Vec<f32>, String> {
+    let data = tensor
+        .into_data_async()
+        .await
+        .map_err(|e| format!("{e:?}"))?;
+    data.try_to_vec::<f32>().map_err(|e| format!("{e:?}"))
+}
+
 #[cfg(test)]
 mod tests;

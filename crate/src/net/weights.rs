@@ -136,13 +136,9 @@ pub async fn to_bytes_async(
     net.visit(&mut collect);
     let mut data = Vec::with_capacity(collect.0.len());
     for (tensor, dims, id) in collect.0 {
-        let d = tensor
-            .into_data_async()
+        let values = super::read_f32(tensor)
             .await
-            .map_err(|e| WeightsError::Record(format!("parameter readback: {e:?}")))?;
-        let values = d
-            .try_to_vec::<f32>()
-            .map_err(|e| WeightsError::Record(format!("parameter readback: {e:?}")))?;
+            .map_err(|e| WeightsError::Record(format!("parameter readback: {e}")))?;
         data.push((TensorData::new(values, dims), id));
     }
     let cpu = super::cpu();

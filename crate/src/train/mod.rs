@@ -159,14 +159,9 @@ impl Trainer {
     /// whose readbacks must be awaited (burn-wgpu in a browser).
     pub async fn step_on_async(&mut self, batch: &Batch) -> Result<StepStats, TrainError> {
         let loss = self.loss_on(batch);
-        let data = loss
-            .clone()
-            .into_data_async()
+        let value = crate::net::read_f32(loss.clone())
             .await
-            .map_err(|e| TrainError::Readback(format!("{e:?}")))?;
-        let value = data
-            .try_to_vec::<f32>()
-            .map_err(|e| TrainError::Readback(format!("{e:?}")))?
+            .map_err(TrainError::Readback)?
             .first()
             .copied()
             .ok_or_else(|| TrainError::Readback("an empty loss tensor".into()))?;
