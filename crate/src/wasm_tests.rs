@@ -105,9 +105,8 @@ fn kabsch_through_the_js_surface() {
     assert!(crate::web::kabsch(&[0.0; 4], &[0.0; 4], None).is_err());
 }
 
-#[wasm_bindgen_test]
-fn icp_through_the_js_surface() {
-    // A wavy 30×30 surface patch, moved by 3° and a few hundredths: ICP brings it back.
+/// A wavy 30×30 surface patch, the small motion `truth` and the patch moved by it.
+fn wavy_patch_moved() -> (Vec<Vec3>, RigidTransform, Vec<Vec3>) {
     let surface: Vec<Vec3> = (0..900)
         .map(|i| {
             let (x, y) = ((i % 30) as f32 * 0.1, (i / 30) as f32 * 0.1);
@@ -119,7 +118,14 @@ fn icp_through_the_js_surface() {
         0.05,
         Vec3::new(0.03, -0.02, 0.04),
     );
-    let moved: Vec<Vec3> = surface.iter().map(|&p| truth.apply_point(p)).collect();
+    let moved = surface.iter().map(|&p| truth.apply_point(p)).collect();
+    (surface, truth, moved)
+}
+
+#[wasm_bindgen_test]
+fn icp_through_the_js_surface() {
+    // A wavy 30×30 surface patch, moved by 3° and a few hundredths: ICP brings it back.
+    let (surface, truth, moved) = wavy_patch_moved();
     let flat = crate::cloud::flatten;
     let out = crate::web::icp(
         &flat(&surface),
@@ -199,18 +205,7 @@ fn options_objects_reject_unknown_fields_with_a_code() {
 #[wasm_bindgen_test]
 fn registrar_runs_stages_and_answers_coded_errors() {
     use wasm_bindgen::JsCast;
-    let surface: Vec<Vec3> = (0..900)
-        .map(|i| {
-            let (x, y) = ((i % 30) as f32 * 0.1, (i / 30) as f32 * 0.1);
-            Vec3::new(x, y, 0.3 * (2.0 * x).sin() * (1.5 * y).cos())
-        })
-        .collect();
-    let truth = RigidTransform::from_axis_angle(
-        Vec3::new(0.2, 1.0, 0.4),
-        0.05,
-        Vec3::new(0.03, -0.02, 0.04),
-    );
-    let moved: Vec<Vec3> = surface.iter().map(|&p| truth.apply_point(p)).collect();
+    let (surface, truth, moved) = wavy_patch_moved();
     let flat = crate::cloud::flatten;
     let reg = crate::web::WasmRegistrar::new();
     let opts = js_object(&[
