@@ -292,6 +292,23 @@ pub fn bench_synth(count: usize, seed: u64) -> Result<String, JsValue> {
         .to_json())
 }
 
+/// BPNet's forward time on one pair (1024 source / 768 target points, freshly initialised
+/// `size` = `small` | `reference`, one thread): `realreg::net::bench::ForwardBench` as JSON,
+/// timed with `Date.now()` (the median of `repeat` passes after a warm-up).
+#[cfg(feature = "net")]
+#[wasm_bindgen(js_name = benchNet)]
+pub fn bench_net(size: &str, repeat: usize) -> Result<String, JsValue> {
+    let config = crate::net::BpnetConfig::preset(size).ok_or_else(|| {
+        JsValue::from(WebError::invalid(format!(
+            "size {size:?}: expected small or reference"
+        )))
+    })?;
+    let mut clock = js_sys::Date::now;
+    let b = crate::net::bench::bench_forward(&config, 1024, 768, repeat, &mut clock)
+        .map_err(with(Code::InvalidInput))?;
+    serde_json::to_string(&b).map_err(|e| JsValue::from_str(&e.to_string()))
+}
+
 /// Point-to-point (or, with `target_normals`, point-to-plane) ICP of `source` onto `target`
 /// (xyz interleaved) from `init` (column-major 4×4), with Open3D's convergence defaults.
 /// Returns `[matrix (16, column-major), fitness, inlier_rmse, iterations, converged (0/1)]`.

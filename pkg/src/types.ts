@@ -92,7 +92,8 @@ export interface RegisterOptions {
   maxCorrespondenceDistance?: number;
   /** Iteration cap of the method (ICP 30, FGR 64, RANSAC 100 000, TEASER++ 100). */
   iterations?: number;
-  /** BPNet's input sizes after preparation (defaults 1024 / 768). */
+  /** BPNet's input sizes after preparation (default: the sizes the loaded weights were trained
+   * on, in their header's `config.input`; the bundled weights: 256 / 192). */
   numSource?: number;
   numTarget?: number;
   /** Surface samples when the model is a mesh (default 50 000, as the CLI). */

@@ -19,8 +19,12 @@
 //! BPNet on rendered pairs, resuming from `DIR/checkpoint` (`net_cmd`, `realreg::train::run`);
 //! `realreg bench net --preset bpnet --size small|reference --json` times one forward pass.
 
+#[path = "realreg/eval_cmd.rs"]
+mod eval_cmd;
 #[path = "realreg/net_cmd.rs"]
 mod net_cmd;
+#[path = "realreg/progress.rs"]
+mod progress;
 #[path = "realreg/register_cmd.rs"]
 mod register_cmd;
 
@@ -54,15 +58,20 @@ enum Command {
     Register(register_cmd::RegisterCliArgs),
     /// Train BPNet on rendered pairs (checkpoints, resume, log.jsonl in --out).
     Train(net_cmd::TrainArgs),
-    /// Benchmarks: `bench net` (forward time, FLOPs, parameters, peak memory).
+    /// Benchmarks: `bench net` (forward time, FLOPs, parameters, peak memory), `bench train`.
     #[command(subcommand)]
     Bench(BenchCommand),
+    /// Evaluation tables: `eval bop`, `eval render`, `eval modelnet`.
+    #[command(subcommand)]
+    Eval(eval_cmd::EvalCommand),
 }
 
 #[derive(Subcommand)]
 enum BenchCommand {
     /// One forward pass of the network on 1024 source / 768 target points.
     Net(net_cmd::BenchNetArgs),
+    /// Full training steps (forward, NLL, backward, Adam) on rendered pairs, by phase.
+    Train(net_cmd::BenchTrainArgs),
 }
 
 #[derive(Args)]
@@ -121,6 +130,8 @@ fn main() -> ExitCode {
         Command::Register(args) => register_cmd::register(&args),
         Command::Train(args) => net_cmd::train(&args),
         Command::Bench(BenchCommand::Net(args)) => net_cmd::bench_net(&args),
+        Command::Bench(BenchCommand::Train(args)) => net_cmd::bench_train(&args),
+        Command::Eval(cmd) => eval_cmd::eval(&cmd),
     };
     match result {
         Ok(true) => ExitCode::SUCCESS,

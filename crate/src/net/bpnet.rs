@@ -6,9 +6,13 @@ use burn::tensor::{Device, Int, Tensor, TensorData};
 use glam::Vec3;
 
 use super::NetError;
+use super::config::EdgeFeatures;
 use super::config::{BpnetConfig, Matcher, Selection};
-use super::dgcnn::{Dgcnn, graph_tensor};
-use super::select::{MatchProbabilities, hard_select_at_least, pose_from_matches, weighted_pose};
+use super::dgcnn::{Dgcnn, graph_tensors};
+use super::select::{
+    MatchProbabilities, candidate_matches, hard_select_at_least, pose_from_matches, ransac_pose,
+    weighted_pose,
+};
 
 /// Hard selection falls back to the most confident columns below this many matches.
 pub const MIN_MATCHES: usize = 16;
@@ -44,15 +48,21 @@ pub struct NetInput {
     pub source_graph: Tensor<3, Int>,
     /// `[B, M, k]`
     pub target_graph: Tensor<3, Int>,
+    /// Precomputed first-layer edge features `[B, N, k, C]` / `[B, M, k, C]` for
+    /// [`EdgeFeatures::Invariant`]; `None` for the reference's xyz edges.
+    pub source_edges: Option<Tensor<4>>,
+    pub target_edges: Option<Tensor<4>>,
 }
 
 impl NetInput {
-    /// Clouds of equal sizes (all sources `N` points, all targets `M`), flattened xyz.
+    /// Clouds of equal sizes (all sources `N` points, all targets `M`), flattened xyz, with
+    /// their k-NN graphs and the edge features `edges` asks for.
     pub fn from_flat(
         source: &[f32],
         target: &[f32],
         batch: usize,
         k: usize,
+        edges: EdgeFeatures,
         device: &Device,
     ) -> Self {
         let (n, m) = (
@@ -71,20 +81,30 @@ impl NetInput {
         let (sc, tc) = (clouds(source, n), clouds(target, m));
         let graph = |c: &[Vec<Vec3>], len: usize| {
             let refs: Vec<&[Vec3]> = c.iter().map(|v| v.as_slice()).collect();
-            graph_tensor(&refs, k.min(len.max(1)), device)
+            graph_tensors(&refs, k.min(len.max(1)), edges, device)
         };
+        let (source_graph, source_edges) = graph(&sc, n);
+        let (target_graph, target_edges) = graph(&tc, m);
         NetInput {
             source: Tensor::from_data(TensorData::new(source.to_vec(), [batch, n, 3]), device),
             target: Tensor::from_data(TensorData::new(target.to_vec(), [batch, m, 3]), device),
-            source_graph: graph(&sc, n),
-            target_graph: graph(&tc, m),
+            source_graph,
+            target_graph,
+            source_edges,
+            target_edges,
         }
     }
 
     /// One pair.
-    pub fn pair(source: &[Vec3], target: &[Vec3], k: usize, device: &Device) -> Self {
+    pub fn pair(
+        source: &[Vec3],
+        target: &[Vec3],
+        k: usize,
+        edges: EdgeFeatures,
+        device: &Device,
+    ) -> Self {
         let flat = |p: &[Vec3]| -> Vec<f32> { p.iter().flat_map(|v| v.to_array()).collect() };
-        Self::from_flat(&flat(source), &flat(target), 1, k, device)
+        Self::from_flat(&flat(source), &flat(target), 1, k, edges, device)
     }
 }
 
@@ -121,8 +141,12 @@ impl Bpnet {
     /// Final per-point features: `relu(emb + Δ)`, `([B, N, d], [B, M, d])`. Batch norm sees
     /// each cloud's batch separately (as the reference, which embeds them in two calls).
     pub fn features(&self, input: NetInput) -> (Tensor<3>, Tensor<3>) {
-        let src = self.embed.forward(input.source, input.source_graph);
-        let tgt = self.embed.forward(input.target, input.target_graph);
+        let src = self
+            .embed
+            .forward(input.source, input.source_graph, input.source_edges);
+        let tgt = self
+            .embed
+            .forward(input.target, input.target_graph, input.target_edges);
         let (d_src, d_tgt) = self.pointer.forward(src.clone(), tgt.clone());
         (relu(src + d_src), relu(tgt + d_tgt))
     }
@@ -146,7 +170,8 @@ impl Bpnet {
 
     /// The input of one pair with this network's `k`.
     pub fn pair_input(&self, source: &[Vec3], target: &[Vec3], device: &Device) -> NetInput {
-        NetInput::pair(source, target, self.config().k, device)
+        let c = self.config();
+        NetInput::pair(source, target, c.k, c.edge_features, device)
     }
 
     /// Selection and Kabsch on read-back probabilities.
@@ -175,6 +200,20 @@ impl Bpnet {
                     // flagged, so a refinement can still start from it.
                     Err(_) if fallback => (centroid_alignment(source, target), 0),
                     Err(e) => return Err(e.into()),
+                }
+            }
+            Selection::Ransac => {
+                let candidates = candidate_matches(&probabilities, 2);
+                let inlier = 1.5 * config.input.voxel_size;
+                match ransac_pose(source, target, &candidates, inlier, 0) {
+                    Ok((pose, inliers)) => {
+                        low_confidence = inliers < MIN_MATCHES;
+                        (pose, inliers)
+                    }
+                    Err(_) => {
+                        low_confidence = true;
+                        (centroid_alignment(source, target), 0)
+                    }
                 }
             }
             Selection::Weighted => {

@@ -34,6 +34,40 @@ pub enum Selection {
     /// Per target column, the arg-max row (bin included); kept when not the bin and above a
     /// threshold; plain Kabsch on the kept pairs (BPNet).
     Hard,
+    /// Per target column, the two most probable source rows (bin ignored) as candidate
+    /// matches, then RANSAC on them (3-point hypotheses, edge-length check, inliers within
+    /// 1.5 input voxels, refit on the inliers): the network's matches through the robust
+    /// estimator that learned descriptors use in practice. An extension, not the paper's.
+    Ransac,
+}
+
+/// What DGCNN's first edge convolution sees.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum EdgeFeatures {
+    /// The reference's `[x_j, x_i]` (raw xyz: rotations must be learned from data).
+    #[default]
+    Xyz,
+    /// Rotation-invariant point-pair features of each edge ([`super::invariant`]): the whole
+    /// network becomes invariant to the pose of either cloud.
+    Invariant,
+}
+
+impl EdgeFeatures {
+    /// Input channels of the first edge convolution.
+    pub fn channels(self) -> usize {
+        match self {
+            EdgeFeatures::Xyz => 6,
+            EdgeFeatures::Invariant => super::invariant::CHANNELS,
+        }
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            EdgeFeatures::Xyz => "xyz",
+            EdgeFeatures::Invariant => "invariant",
+        }
+    }
 }
 
 /// The named sizes.
@@ -89,6 +123,38 @@ impl Default for SinkhornConfig {
     }
 }
 
+/// The preparation (guideline 5) a network was trained with, and so expects at inference:
+/// point counts and the voxel size in normalised units. Weight files carry it; files written
+/// before it existed read as the reference's 1024 / 768 points and voxel `0.05 · √2/2`.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct InputConfig {
+    pub num_source: usize,
+    pub num_target: usize,
+    pub voxel_size: f32,
+}
+
+impl Default for InputConfig {
+    fn default() -> Self {
+        InputConfig {
+            num_source: 1024,
+            num_target: 768,
+            voxel_size: 0.05 * std::f32::consts::FRAC_1_SQRT_2,
+        }
+    }
+}
+
+impl InputConfig {
+    /// The preparation for this network input with a subsampling `seed`.
+    pub fn prepare_config(&self, seed: u64) -> crate::prep::PrepareConfig {
+        crate::prep::PrepareConfig {
+            voxel_size: self.voxel_size,
+            num_source: self.num_source,
+            num_target: self.num_target,
+            seed,
+        }
+    }
+}
+
 /// BPNet's configuration. `Default` is [`BpnetConfig::small`].
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct BpnetConfig {
@@ -105,6 +171,13 @@ pub struct BpnetConfig {
     /// Hidden width of the transformer's feed-forward (reference 1024 = 2d).
     pub ff_dims: usize,
     pub bn: BnMode,
+    /// DGCNN's first-layer input (default, and in weight files written before the switch
+    /// existed: [`EdgeFeatures::Xyz`]).
+    #[serde(default)]
+    pub edge_features: EdgeFeatures,
+    /// The clouds the network was trained on (and is fed at inference by default).
+    #[serde(default)]
+    pub input: InputConfig,
     pub matcher: Matcher,
     pub selection: Selection,
     pub sinkhorn: SinkhornConfig,
@@ -133,6 +206,8 @@ impl BpnetConfig {
             heads: 4,
             ff_dims: 1024,
             bn: BnMode::Current,
+            edge_features: EdgeFeatures::Xyz,
+            input: InputConfig::default(),
             matcher: Matcher::Sinkhorn,
             selection: Selection::Hard,
             sinkhorn: SinkhornConfig::default(),
@@ -195,6 +270,11 @@ impl BpnetConfig {
                 "sinkhorn needs iterations > 0, a positive lambda and a finite bin score".into(),
             );
         }
+        let i = &self.input;
+        if i.num_source < 3 || i.num_target < 3 || !(i.voxel_size.is_finite() && i.voxel_size > 0.0)
+        {
+            return Err("input needs at least 3 points per cloud and a positive voxel size".into());
+        }
         if !(0.0..1.0).contains(&self.hard_threshold) {
             return Err("hard_threshold must be in [0, 1)".into());
         }
@@ -208,7 +288,7 @@ impl BpnetConfig {
         let (d, ff, k) = (self.emb_dims as f64, self.ff_dims as f64, self.k as f64);
         let mut macs = 0.0;
         for p in [n as f64, m as f64] {
-            let mut c_in = 6.0;
+            let mut c_in = self.edge_features.channels() as f64;
             let mut edge = 0.0;
             for &c in &self.edge_channels {
                 edge += c_in * c as f64;

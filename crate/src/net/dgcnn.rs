@@ -8,7 +8,8 @@ use burn::tensor::activation::relu;
 use burn::tensor::{Device, Int, Tensor, TensorData};
 use glam::Vec3;
 
-use super::config::BpnetConfig;
+use super::config::{BpnetConfig, EdgeFeatures};
+use super::invariant::{CHANNELS as INVARIANT_CHANNELS, invariant_edge_features};
 use super::norm::BatchNorm;
 use crate::knn::KdIndex;
 
@@ -35,9 +36,38 @@ pub fn host_knn_graph(points: &[Vec3], k: usize) -> Vec<i64> {
 
 /// The graphs of a batch of clouds `[B][N]` as a tensor `[B, N, k]`.
 pub fn graph_tensor(clouds: &[&[Vec3]], k: usize, device: &Device) -> Tensor<3, Int> {
+    graph_tensors(clouds, k, EdgeFeatures::Xyz, device).0
+}
+
+/// The graphs `[B, N, k]` of a batch of clouds and, for [`EdgeFeatures::Invariant`], their
+/// host-computed invariant edge features `[B, N, k, C]`.
+pub fn graph_tensors(
+    clouds: &[&[Vec3]],
+    k: usize,
+    edges: EdgeFeatures,
+    device: &Device,
+) -> (Tensor<3, Int>, Option<Tensor<4>>) {
     let n = clouds.first().map_or(0, |c| c.len());
-    let flat: Vec<i64> = clouds.iter().flat_map(|c| host_knn_graph(c, k)).collect();
-    Tensor::from_data(TensorData::new(flat, [clouds.len(), n, k]), device)
+    let graphs: Vec<Vec<i64>> = clouds.iter().map(|c| host_knn_graph(c, k)).collect();
+    let features = match edges {
+        EdgeFeatures::Xyz => None,
+        EdgeFeatures::Invariant => {
+            let flat: Vec<f32> = clouds
+                .iter()
+                .zip(&graphs)
+                .flat_map(|(c, g)| invariant_edge_features(c, g, k))
+                .collect();
+            Some(Tensor::from_data(
+                TensorData::new(flat, [clouds.len(), n, k, INVARIANT_CHANNELS]),
+                device,
+            ))
+        }
+    };
+    let flat: Vec<i64> = graphs.into_iter().flatten().collect();
+    (
+        Tensor::from_data(TensorData::new(flat, [clouds.len(), n, k]), device),
+        features,
+    )
 }
 
 /// Indices `[B, N, k]` of each point's `k` nearest neighbours (itself included, as the
@@ -80,7 +110,7 @@ pub struct Dgcnn {
 impl Dgcnn {
     pub fn new(config: &BpnetConfig, device: &Device) -> Self {
         let bn = |c| BatchNorm::new(c, config.bn, config.bn_eps, config.bn_momentum, device);
-        let mut c_in = 6;
+        let mut c_in = config.edge_features.channels();
         let mut convs = Vec::new();
         let mut norms = Vec::new();
         for &c in &config.edge_channels {
@@ -100,9 +130,18 @@ impl Dgcnn {
     }
 
     /// `points` `[B, N, 3]` and their k-NN `graph` `[B, N, k]` ([`graph_tensor`]) →
-    /// per-point embeddings `[B, N, d]`.
-    pub fn forward(&self, points: Tensor<3>, graph: Tensor<3, Int>) -> Tensor<3> {
-        let mut x = edge_features(points, graph);
+    /// per-point embeddings `[B, N, d]`. `edges`: precomputed first-layer edge features
+    /// `[B, N, k, C]` ([`EdgeFeatures::Invariant`]); `None` builds the reference's `[x_j, x_i]`.
+    pub fn forward(
+        &self,
+        points: Tensor<3>,
+        graph: Tensor<3, Int>,
+        edges: Option<Tensor<4>>,
+    ) -> Tensor<3> {
+        let mut x = match edges {
+            Some(e) => e,
+            None => edge_features(points, graph),
+        };
         let mut maxima = Vec::with_capacity(self.convs.len());
         for (conv, norm) in self.convs.iter().zip(&self.norms) {
             x = relu(norm.forward(conv.forward(x)));
@@ -154,7 +193,7 @@ mod tests {
         let net = Dgcnn::new(&config, &device);
         let points = Tensor::<3>::random([2, 10, 3], burn::tensor::Distribution::Default, &device);
         let graph = knn_graph(points.clone(), 4);
-        assert_eq!(net.forward(points, graph).dims(), [2, 10, 16]);
+        assert_eq!(net.forward(points, graph, None).dims(), [2, 10, 16]);
     }
 
     #[test]

@@ -15,6 +15,7 @@ pub mod config;
 pub mod dgcnn;
 #[doc(hidden)]
 pub mod fixture;
+pub mod invariant;
 pub mod loss;
 pub mod norm;
 pub mod register;
@@ -24,7 +25,9 @@ pub mod transformer;
 pub mod weights;
 
 pub use bpnet::{Bpnet, NetInput, Prediction};
-pub use config::{BnMode, BpnetConfig, Matcher, NetSize, Selection, SinkhornConfig};
+pub use config::{
+    BnMode, BpnetConfig, EdgeFeatures, InputConfig, Matcher, NetSize, Selection, SinkhornConfig,
+};
 pub use weights::{WeightsError, WeightsHeader};
 
 use crate::kabsch::KabschError;

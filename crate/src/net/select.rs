@@ -101,6 +101,60 @@ pub fn hard_select_at_least(
     (out, true)
 }
 
+/// Candidate matches for a robust estimator: for each target column, its `per_column` most
+/// probable source rows (the bin ignored), most probable first overall.
+pub fn candidate_matches(p: &MatchProbabilities, per_column: usize) -> Vec<Match> {
+    let mut out = Vec::with_capacity(p.m * per_column);
+    let mut column: Vec<(usize, f32)> = Vec::with_capacity(p.n);
+    for j in 0..p.m {
+        column.clear();
+        column.extend((0..p.n).map(|i| (i, p.get(i, j))));
+        let k = per_column.min(column.len());
+        if k == 0 {
+            continue;
+        }
+        column.select_nth_unstable_by(k - 1, |a, b| b.1.total_cmp(&a.1));
+        out.extend(column[..k].iter().map(|&(i, v)| Match {
+            source: i,
+            target: j,
+            probability: v,
+        }));
+    }
+    out.sort_by(|a, b| b.probability.total_cmp(&a.probability));
+    out
+}
+
+/// RANSAC on candidate matches: `target_from_source`, and its inlier count (source points
+/// with a target point within `inlier_distance`).
+pub fn ransac_pose(
+    source: &[Vec3],
+    target: &[Vec3],
+    candidates: &[Match],
+    inlier_distance: f32,
+    seed: u64,
+) -> Result<(RigidTransform, usize), crate::classical::ransac::RansacError> {
+    use crate::classical::ransac::{RansacOptions, ransac_correspondences};
+    use crate::cloud::PointCloud;
+    let corres: Vec<(u32, u32)> = candidates
+        .iter()
+        .map(|m| (m.source as u32, m.target as u32))
+        .collect();
+    let opts = RansacOptions {
+        max_correspondence_distance: inlier_distance,
+        max_iterations: 5000,
+        confidence: 0.999,
+        seed,
+        ..Default::default()
+    };
+    let r = ransac_correspondences(
+        &PointCloud::new(source.to_vec()),
+        &PointCloud::new(target.to_vec()),
+        &corres,
+        &opts,
+    )?;
+    Ok((r.target_from_source, r.inliers))
+}
+
 /// Kabsch on the hard matches: `target_from_source`.
 pub fn pose_from_matches(
     source: &[Vec3],
@@ -214,5 +268,38 @@ mod tests {
         let est = weighted_pose(&source, &target, &p).unwrap();
         let (dr, dt) = est.difference(&pose);
         assert!(dr < 1e-2 && dt < 1e-5, "weighted: {dr} {dt}");
+    }
+
+    #[test]
+    fn ransac_on_candidates_recovers_the_pose_with_most_candidates_wrong() {
+        // 60 source points; per target column the true row has probability 0.3 and a wrong
+        // row 0.5, so the best candidate is wrong everywhere and only the second is right.
+        let source: Vec<Vec3> = (0..60)
+            .map(|i| {
+                let f = i as f32;
+                Vec3::new((f * 0.7).sin(), (f * 1.3).cos(), (f * 0.37).sin() * 0.8)
+            })
+            .collect();
+        let pose = RigidTransform::new(
+            glam::Mat3::from_quat(Quat::from_euler(glam::EulerRot::ZYX, 2.9, 1.2, -2.2)),
+            Vec3::new(0.4, 0.1, -0.3),
+        );
+        let perm: Vec<usize> = (0..40).map(|j| (j * 7 + 3) % 60).collect();
+        let target: Vec<Vec3> = perm.iter().map(|&i| pose.apply_point(source[i])).collect();
+        let (n, m) = (source.len(), target.len());
+        let mut values = vec![0.0f32; (n + 1) * (m + 1)];
+        for (j, &i) in perm.iter().enumerate() {
+            values[i * (m + 1) + j] = 0.3;
+            values[((i + 17) % n) * (m + 1) + j] = 0.5;
+        }
+        let p = probs(values, n, m);
+        let hard = pose_from_matches(&source, &target, &hard_select(&p, 0.02)).unwrap();
+        assert!(hard.difference(&pose).0 > 0.2, "hard selection is fooled");
+        let c = candidate_matches(&p, 2);
+        assert_eq!(c.len(), 2 * m);
+        let (est, inliers) = ransac_pose(&source, &target, &c, 0.01, 3).unwrap();
+        let (dr, dt) = est.difference(&pose);
+        assert!(dr < 1e-3 && dt < 1e-3, "{dr} {dt}");
+        assert_eq!(inliers, 40);
     }
 }

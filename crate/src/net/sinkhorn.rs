@@ -16,6 +16,9 @@ use burn::tensor::{Device, Tensor, TensorData};
 
 use super::config::SinkhornConfig;
 
+/// The smallest row / column sum the scaling form divides by (well above f32's subnormals).
+const TINY: f32 = 1e-30;
+
 /// `log Σ exp(x)` along `dim` (kept), shifted by the (detached) maximum.
 pub fn logsumexp<const D: usize>(x: Tensor<D>, dim: usize) -> Tensor<D> {
     let max = x.clone().max_dim(dim).detach();
@@ -68,8 +71,12 @@ pub fn log_sinkhorn(scores: Tensor<3>, config: &SinkhornConfig) -> Tensor<3> {
     let mut v = Tensor::<3>::ones([b, 1, m + 1], &device);
     let mut pending = 0;
     for it in 1..config.iterations {
-        let u = a.clone() / k.clone().matmul(v.swap_dims(1, 2)); // [B, N+1, 1]
-        v = bm.clone() / u.clone().swap_dims(1, 2).matmul(k.clone()); // [B, 1, M+1]
+        // A row or column of K whose entries all underflowed (very confident scores) would
+        // give 0 / 0: the sums are clamped to the smallest safe f32, which leaves the scaling
+        // finite, and the next absorption (whose log-domain recomputation of K is exact)
+        // repairs the potentials.
+        let u = a.clone() / k.clone().matmul(v.swap_dims(1, 2)).clamp_min(TINY); // [B, N+1, 1]
+        v = bm.clone() / u.clone().swap_dims(1, 2).matmul(k.clone()).clamp_min(TINY); // [B, 1, M+1]
         pending += 1;
         let last = it + 1 == config.iterations;
         if pending == config.absorb_every || last {
@@ -229,6 +236,38 @@ mod tests {
             );
             let p: Vec<f32> = log_p.exp().into_data().try_to_vec().unwrap();
             assert!(p.iter().all(|x| x.is_finite() && *x >= 0.0));
+        }
+    }
+
+    #[test]
+    fn gradients_of_confident_scores_stay_finite() {
+        // Scores whose rows of K underflow after the first iteration (the NaN that a run
+        // with confident invariant features hit at iteration 9 before the clamp).
+        let device = Device::flex().autodiff();
+        for (scale, absorb_every) in [(30.0f32, 10), (200.0, 10), (200.0, 1)] {
+            let v: Vec<f32> = (0..2 * 20 * 15)
+                .map(|i| (((i * 7919) % 97) as f32 / 48.5 - 1.0) * scale)
+                .collect();
+            let s = Tensor::<3>::from_data(TensorData::new(v, [2, 20, 15]), &device).require_grad();
+            let config = SinkhornConfig {
+                absorb_every,
+                ..SinkhornConfig::default()
+            };
+            let log_p = log_sinkhorn(s.clone(), &config);
+            let loss = log_p
+                .clone()
+                .slice([0..2, 0..20, 0..15])
+                .exp()
+                .add_scalar(1e-6)
+                .log()
+                .neg()
+                .mean();
+            let grads = loss.backward();
+            let g: Vec<f32> = s.grad(&grads).unwrap().into_data().try_to_vec().unwrap();
+            assert!(
+                g.iter().all(|x| x.is_finite()),
+                "scale {scale} absorb {absorb_every}: non-finite gradient"
+            );
         }
     }
 

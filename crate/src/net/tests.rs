@@ -22,7 +22,13 @@ fn points(n: usize, phase: f32) -> Vec<Vec3> {
 #[test]
 fn forward_shapes_follow_the_matcher() {
     let device = cpu();
-    let input = NetInput::pair(&points(20, 0.0), &points(14, 1.0), 8, &device);
+    let input = NetInput::pair(
+        &points(20, 0.0),
+        &points(14, 1.0),
+        8,
+        EdgeFeatures::Xyz,
+        &device,
+    );
     let net = Bpnet::new(&tiny_config(), &device).unwrap();
     assert_eq!(net.forward(input.clone()).dims(), [1, 21, 15]);
     let soft = BpnetConfig {
@@ -71,7 +77,7 @@ fn a_few_training_steps_on_one_pair_decrease_the_nll() {
     };
     let mut generator = PairGenerator::new(Corpus::procedural(), pair_config).unwrap();
     let batch = generator.next_batch(1).unwrap();
-    let (input, labels) = crate::train::batch_tensors(&batch, tiny_config().k, &device);
+    let (input, labels) = crate::train::batch_tensors(&batch, &tiny_config(), &device);
     let mut net = Bpnet::new(&tiny_config(), &device).unwrap();
     let mut optim = AdamConfig::new().init();
     let mut losses = Vec::new();
@@ -87,7 +93,13 @@ fn a_few_training_steps_on_one_pair_decrease_the_nll() {
     // The trained module works on the plain CPU device too.
     let valid = net.valid();
     let plain = cpu();
-    let input = NetInput::pair(&points(20, 0.0), &points(14, 1.0), 8, &plain);
+    let input = NetInput::pair(
+        &points(20, 0.0),
+        &points(14, 1.0),
+        8,
+        EdgeFeatures::Xyz,
+        &plain,
+    );
     assert_eq!(valid.forward(input).dims(), [1, 21, 15]);
 }
 
@@ -99,7 +111,13 @@ fn weights_round_trip_and_reject_corruption_and_mismatches() {
     let bytes = weights::to_bytes(&net, Default::default()).unwrap();
     let (loaded, header) = weights::from_bytes(&bytes, Some(&tiny_config()), &device).unwrap();
     assert_eq!(header.params, net.num_params());
-    let input = NetInput::pair(&points(20, 0.0), &points(14, 1.0), 8, &device);
+    let input = NetInput::pair(
+        &points(20, 0.0),
+        &points(14, 1.0),
+        8,
+        EdgeFeatures::Xyz,
+        &device,
+    );
     let a: Vec<f32> = net.forward(input.clone()).into_data().try_to_vec().unwrap();
     let b: Vec<f32> = loaded.forward(input).into_data().try_to_vec().unwrap();
     assert_eq!(a, b);
@@ -205,7 +223,7 @@ fn the_small_network_overfits_one_full_size_pair() {
     )
     .unwrap();
     let batch = generator.next_batch(1).unwrap();
-    let (input, labels) = crate::train::batch_tensors(&batch, 20, &device);
+    let (input, labels) = crate::train::batch_tensors(&batch, &BpnetConfig::small(), &device);
     let mut net = Bpnet::new(&BpnetConfig::small(), &device).unwrap();
     let mut optim = AdamConfig::new().init();
     let mut losses = Vec::new();

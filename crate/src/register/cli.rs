@@ -60,6 +60,8 @@ pub struct RegisterArgs {
     /// Network weights of the learned methods (default: the bundled
     /// [`crate::net::weights::default_path`]).
     pub weights: Option<PathBuf>,
+    /// Overrides the selection stored in the weights (`hard`, `ransac`, `weighted`).
+    pub selection: Option<crate::net::Selection>,
 }
 
 /// Loads, registers and reports. `clock` returns milliseconds (natively from `Instant`).
@@ -83,9 +85,13 @@ pub fn run(args: &RegisterArgs, clock: &mut dyn FnMut() -> f64) -> Result<Value,
         init,
     };
     let net = load_net(args)?;
-    let prepare = crate::prep::PrepareConfig {
-        seed: args.seed,
-        ..Default::default()
+    // The network's own preparation (its weights say what it was trained on).
+    let prepare = match &net {
+        Some((n, _)) => n.config().input.prepare_config(args.seed),
+        None => crate::prep::PrepareConfig {
+            seed: args.seed,
+            ..Default::default()
+        },
     };
     let device = crate::net::cpu();
     let net_ref = net.as_ref().map(|(n, _)| super::NetRef {
@@ -150,8 +156,11 @@ fn load_net(args: &RegisterArgs) -> Result<Option<(crate::net::Bpnet, PathBuf)>,
         .weights
         .clone()
         .unwrap_or_else(crate::net::weights::default_path);
-    let (net, _) = crate::net::weights::load(&path, None, &crate::net::cpu())
+    let (mut net, _) = crate::net::weights::load(&path, None, &crate::net::cpu())
         .map_err(|e| format!("{e} (weights {})", path.display()))?;
+    if let Some(s) = args.selection {
+        net.config.selection = s;
+    }
     Ok(Some((net, path)))
 }
 

@@ -36,7 +36,7 @@ pub use corpus::{Corpus, CorpusError};
 pub use modelnet::{ModelNetError, ModelNetShape, Split};
 pub use modelnet_pair::{ModelNetConfig, ModelNetGenerator};
 pub use pair::{PairConfig, PairGenerator};
-pub use pose::{PoseSampler, RotationRange, TranslationRange};
+pub use pose::{EulerRange, PoseSampler, RotationRange, TranslationRange};
 pub use render_pair::{CameraConfig, RenderedView, ViewRenderer};
 pub use sensor::SensorConfig;
 pub use source::MeshProvider;

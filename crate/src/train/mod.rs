@@ -12,6 +12,8 @@ mod checkpoint;
 mod validate;
 
 #[cfg(not(target_arch = "wasm32"))]
+pub mod bench;
+#[cfg(not(target_arch = "wasm32"))]
 pub mod run;
 #[cfg(all(test, not(target_arch = "wasm32")))]
 mod tests;
@@ -38,6 +40,15 @@ pub struct OptimConfig {
     pub batch: usize,
     pub learning_rate: f64,
     pub weight_decay: f64,
+    /// Weight of the labelled matches relative to the bin labels in the NLL loss (1: the
+    /// reference's plain mean). Partial-to-full pairs label most rows and many columns as
+    /// outliers, so with weight 1 the bin entries dominate the loss early on.
+    #[serde(default = "default_match_weight")]
+    pub match_weight: f32,
+}
+
+fn default_match_weight() -> f32 {
+    1.0
 }
 
 impl Default for OptimConfig {
@@ -46,6 +57,7 @@ impl Default for OptimConfig {
             batch: 8,
             learning_rate: 1e-3,
             weight_decay: 1e-4,
+            match_weight: 1.0,
         }
     }
 }
@@ -77,13 +89,41 @@ pub struct StepStats {
 }
 
 /// The batch's network input (clouds and k-NN graphs) and labels `[B, N+1, M+1]`.
-pub fn batch_tensors(batch: &Batch, k: usize, device: &Device) -> (NetInput, Tensor<3>) {
+pub fn batch_tensors(
+    batch: &Batch,
+    config: &BpnetConfig,
+    device: &Device,
+) -> (NetInput, Tensor<3>) {
+    weighted_batch_tensors(batch, config, 1.0, device)
+}
+
+/// [`batch_tensors`] with the labelled matches (not the bin entries) weighted `match_weight`.
+pub fn weighted_batch_tensors(
+    batch: &Batch,
+    config: &BpnetConfig,
+    match_weight: f32,
+    device: &Device,
+) -> (NetInput, Tensor<3>) {
     let (b, n, m) = (batch.batch, batch.n, batch.m);
-    let input = NetInput::from_flat(&batch.source, &batch.target, b, k, device);
-    let labels = Tensor::<3>::from_data(
-        TensorData::new(batch.labels.clone(), [b, n + 1, m + 1]),
+    let input = NetInput::from_flat(
+        &batch.source,
+        &batch.target,
+        b,
+        config.k,
+        config.edge_features,
         device,
     );
+    let mut values = batch.labels.clone();
+    if match_weight != 1.0 {
+        let cols = m + 1;
+        for (k, v) in values.iter_mut().enumerate() {
+            let (i, j) = ((k / cols) % (n + 1), k % cols);
+            if i < n && j < m {
+                *v *= match_weight;
+            }
+        }
+    }
+    let labels = Tensor::<3>::from_data(TensorData::new(values, [b, n + 1, m + 1]), device);
     (input, labels)
 }
 
@@ -169,7 +209,12 @@ impl Trainer {
     }
 
     fn loss_on(&self, batch: &Batch) -> Tensor<1> {
-        let (input, labels) = batch_tensors(batch, self.net.config().k, &self.device);
+        let (input, labels) = weighted_batch_tensors(
+            batch,
+            self.net.config(),
+            self.config.match_weight,
+            &self.device,
+        );
         batch_loss(&self.net, input, labels)
     }
 

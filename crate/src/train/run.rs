@@ -77,19 +77,27 @@ impl Log {
     }
 }
 
+/// A split name of `meshes/split.json`, or any corpus spec (`procedural`, `split:NAME`,
+/// `dir:PATH`, see [`Corpus::from_spec`]).
 fn corpus(cfg: &RunConfig, split: &str) -> Result<Corpus, TrainError> {
-    let c =
-        Corpus::from_split(&cfg.data_dir, split).map_err(|e| TrainError::Config(e.to_string()))?;
+    let c = if split == "procedural" || split.contains(':') {
+        Corpus::from_spec(split, &cfg.data_dir)
+    } else {
+        Corpus::from_split(&cfg.data_dir, split)
+    }
+    .map_err(|e| TrainError::Config(e.to_string()))?;
     let (c, _broken) = c
         .skip_broken()
         .map_err(|e| TrainError::Config(e.to_string()))?;
     Ok(c)
 }
 
-/// Held-out pairs of unseen meshes (fixed seed: the same set across resumes).
+/// Held-out pairs of unseen meshes (fixed seed: the same set across resumes), always in the
+/// full rotation range whatever range the run trains on.
 fn validation_pairs(cfg: &RunConfig) -> Result<Vec<TrainingPair>, TrainError> {
     let pair = PairConfig {
         seed: cfg.seed ^ 0x5EED_0F_5A11,
+        rotation: crate::synth::RotationRange::Full,
         ..cfg.pair
     };
     let mut g = PairGenerator::new(corpus(cfg, &cfg.val_split)?, pair)?;
@@ -103,9 +111,26 @@ pub fn run(cfg: &RunConfig, progress: &mut dyn FnMut(&Value)) -> Result<Option<V
         .map_err(|e| TrainError::Config(format!("cannot create {}: {e}", cfg.out.display())))?;
     let ckpt_dir = cfg.out.join("checkpoint");
     let device = cpu();
+    // Fresh weights are a function of the seed, so a resumed run can equal a straight one.
+    device.seed(cfg.seed);
     let (mut trainer, elapsed0) = match Checkpoint::read(&ckpt_dir)? {
         Some(_) => {
-            let (t, state) = Checkpoint::resume(&ckpt_dir, &device)?;
+            let (mut t, state) = Checkpoint::resume(&ckpt_dir, &device)?;
+            if t.net.config().edge_features != cfg.net.edge_features
+                || t.net.config().input != cfg.net.input
+            {
+                return Err(TrainError::Config(format!(
+                    "{} holds a network with {:?} edges and input {:?}; this run asks for {:?} \
+                     and {:?} (use another --out, or the checkpoint's settings)",
+                    ckpt_dir.display(),
+                    t.net.config().edge_features,
+                    t.net.config().input,
+                    cfg.net.edge_features,
+                    cfg.net.input
+                )));
+            }
+            // The command line sets the schedule of this invocation (batch, learning rate).
+            t.config = cfg.optim;
             (t, state.elapsed_s)
         }
         None => (Trainer::new(&cfg.net, cfg.optim, &device)?, 0.0),
@@ -121,6 +146,14 @@ pub fn run(cfg: &RunConfig, progress: &mut dyn FnMut(&Value)) -> Result<Option<V
         "val_split": cfg.val_split,
         "batch": cfg.optim.batch,
         "points": [cfg.pair.num_source, cfg.pair.num_target],
+        "voxel_size": cfg.pair.voxel_size,
+        "match_threshold": cfg.pair.match_threshold,
+        "rotation": format!("{:?}", cfg.pair.rotation),
+        "edge_features": trainer.net.config().edge_features.name(),
+        "sinkhorn_iterations": trainer.net.config().sinkhorn.iterations,
+        "learning_rate": cfg.optim.learning_rate,
+        "match_weight": cfg.optim.match_weight,
+        "selection": format!("{:?}", trainer.net.config().selection),
         "preset": trainer.net.config().size.name(),
     })
     .as_object()
@@ -132,8 +165,7 @@ pub fn run(cfg: &RunConfig, progress: &mut dyn FnMut(&Value)) -> Result<Option<V
                "threads": rayon_threads()}),
     );
     let pair = PairConfig {
-        // A fresh stream per (re)start, so a resume does not replay the same batches.
-        seed: cfg.seed.wrapping_add(trainer.iteration as u64 * 1_000_003),
+        seed: cfg.seed,
         ..cfg.pair
     };
     let mut data = PairGenerator::new(corpus(cfg, &cfg.train_split)?, pair)?;
@@ -144,6 +176,9 @@ pub fn run(cfg: &RunConfig, progress: &mut dyn FnMut(&Value)) -> Result<Option<V
     let mut last_val = None;
     while trainer.iteration < cfg.iterations {
         let t_data = Instant::now();
+        // Each batch is a function of (seed, iteration): a resumed run draws the batches the
+        // straight run would have drawn.
+        data.rng = batch_rng(cfg.seed, trainer.iteration);
         let batch = data.next_batch(cfg.optim.batch)?;
         data_s += t_data.elapsed().as_secs_f64();
         let s = trainer.step_on(&batch)?;
@@ -188,6 +223,14 @@ pub fn run(cfg: &RunConfig, progress: &mut dyn FnMut(&Value)) -> Result<Option<V
         }
     }
     Ok(last_val)
+}
+
+/// The random stream of the batch drawn at `iteration` of a run seeded `seed`.
+fn batch_rng(seed: u64, iteration: usize) -> rand_pcg::Pcg64Mcg {
+    use rand::SeedableRng;
+    let mix = (seed ^ 0xB47C_0000_0000_0000)
+        .wrapping_add((iteration as u64 + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15));
+    rand_pcg::Pcg64Mcg::seed_from_u64(mix)
 }
 
 fn rayon_threads() -> usize {

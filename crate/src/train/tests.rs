@@ -8,6 +8,7 @@ use crate::mesh::Mesh;
 use crate::net::fixture::{ready, tiny_config};
 use crate::net::{cpu, weights};
 use crate::synth::{PairConfig, PairGenerator};
+use run::RunConfig;
 
 fn pairs(seed: u64) -> PairGenerator<Mesh> {
     let cfg = PairConfig {
@@ -25,6 +26,7 @@ const OPTIM: OptimConfig = OptimConfig {
     batch: 2,
     learning_rate: 1e-3,
     weight_decay: 1e-4,
+    match_weight: 1.0,
 };
 
 /// Two trainers with the same fresh weights (the second loaded from the first's file, as a
@@ -133,7 +135,111 @@ fn a_checkpoint_resumes_with_the_same_weights_and_optimiser_state() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// A tiny run on procedural meshes (no data files), `iterations` in total.
+fn tiny_run(
+    out: &std::path::Path,
+    iterations: usize,
+    edges: crate::net::EdgeFeatures,
+) -> RunConfig {
+    let mut net = tiny_config();
+    net.edge_features = edges;
+    net.input = crate::net::InputConfig {
+        num_source: 48,
+        num_target: 32,
+        voxel_size: 0.1,
+    };
+    let mut cfg = RunConfig::new(out.to_path_buf(), std::path::PathBuf::from("."));
+    cfg.net = net;
+    cfg.optim = OPTIM;
+    cfg.iterations = iterations;
+    cfg.pair = PairConfig {
+        num_source: 48,
+        num_target: 32,
+        min_target_points: 16,
+        surface_samples: 512,
+        voxel_size: 0.1,
+        ..Default::default()
+    };
+    cfg.train_split = "procedural".into();
+    cfg.val_split = "procedural".into();
+    cfg.val_pairs = 2;
+    cfg.validate_every = 1000;
+    cfg.checkpoint_every = 5;
+    cfg.log_every = 1;
+    cfg.seed = 7;
+    cfg
+}
+
+fn step_losses(out: &std::path::Path) -> Vec<(u64, f64)> {
+    std::fs::read_to_string(out.join("log.jsonl"))
+        .unwrap()
+        .lines()
+        .filter_map(|l| serde_json::from_str::<serde_json::Value>(l).ok())
+        .filter(|v| v["kind"] == "step")
+        .map(|v| {
+            (
+                v["iteration"].as_u64().unwrap(),
+                v["loss"].as_f64().unwrap(),
+            )
+        })
+        .collect()
+}
+
+#[test]
+fn twenty_iterations_stopped_and_resumed_for_twenty_equal_forty_straight() {
+    for edges in [
+        crate::net::EdgeFeatures::Xyz,
+        crate::net::EdgeFeatures::Invariant,
+    ] {
+        let base =
+            std::env::temp_dir().join(format!("realreg-resume-{}-{edges:?}", std::process::id()));
+        let (a, b) = (base.join("straight"), base.join("resumed"));
+        let _ = std::fs::remove_dir_all(&base);
+        run::run(&tiny_run(&a, 40, edges), &mut |_| {}).unwrap();
+        run::run(&tiny_run(&b, 20, edges), &mut |_| {}).unwrap();
+        run::run(&tiny_run(&b, 40, edges), &mut |_| {}).unwrap();
+        let (la, lb) = (step_losses(&a), step_losses(&b));
+        assert_eq!(la.len(), 40);
+        assert_eq!(
+            lb.len(),
+            40,
+            "the resumed run logs iterations 21..40 after 1..20"
+        );
+        for ((ia, x), (ib, y)) in la.iter().zip(&lb) {
+            assert_eq!(ia, ib);
+            assert!(
+                (x - y).abs() <= 1e-5 * x.abs().max(1.0),
+                "iteration {ia}: {x} vs {y}"
+            );
+        }
+        assert!(
+            la[39].1 < la[0].1,
+            "the loss went down: {:?}",
+            (la[0], la[39])
+        );
+        let wa = std::fs::read(a.join("weights.rrw")).unwrap();
+        let wb = std::fs::read(b.join("weights.rrw")).unwrap();
+        let (na, _) = weights::from_bytes(&wa, None, &cpu()).unwrap();
+        let (nb, _) = weights::from_bytes(&wb, None, &cpu()).unwrap();
+        let (pa, pb) = (Collect::of(&na), Collect::of(&nb));
+        assert!(
+            max_diff(&pa, &pb) <= 1e-5,
+            "final weights differ by {}",
+            max_diff(&pa, &pb)
+        );
+        let _ = std::fs::remove_dir_all(&base);
+    }
+}
+
 struct Collect(Vec<f32>);
+
+impl Collect {
+    fn of(net: &crate::net::Bpnet) -> Vec<f32> {
+        let mut v = Collect(Vec::new());
+        net.visit(&mut v);
+        v.0
+    }
+}
 impl burn::module::ModuleVisitor for Collect {
     fn visit_float<const D: usize>(&mut self, param: &burn::module::Param<Tensor<D>>) {
         self.0

@@ -92,7 +92,11 @@ impl Job {
         };
         #[cfg(feature = "net")]
         let net_prepare = {
-            let d = crate::prep::PrepareConfig::default();
+            // The network's own preparation (what its weights were trained on).
+            let d = engine
+                .net()
+                .map(|n| n.config().input.prepare_config(opts.seed))
+                .unwrap_or_default();
             let n = |v: Option<usize>, def: usize, what: &str| match v {
                 Some(0) => Err(WebError::invalid(format!("{what} must be at least 1"))),
                 Some(v) => Ok(v),

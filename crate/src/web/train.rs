@@ -53,9 +53,14 @@ impl TrainJob {
             ));
         }
         let d = PairConfig::default();
+        // The pairs the loaded network was trained on (its input section), so fine-tuning
+        // continues its recipe: point counts, voxel, and the label distance scaled with it.
+        let input = engine.net().map(|n| n.config().input).unwrap_or_default();
         let pairs_config = PairConfig {
-            num_source: o.num_source.unwrap_or(d.num_source),
-            num_target: o.num_target.unwrap_or(d.num_target),
+            num_source: o.num_source.unwrap_or(input.num_source),
+            num_target: o.num_target.unwrap_or(input.num_target),
+            voxel_size: input.voxel_size,
+            match_threshold: d.match_threshold * input.voxel_size / d.voxel_size,
             surface_samples: o.surface_samples.unwrap_or(d.surface_samples),
             seed: o.seed,
             ..d
@@ -66,6 +71,7 @@ impl TrainJob {
             batch: o.batch,
             learning_rate: o.learning_rate,
             weight_decay: o.weight_decay,
+            match_weight: 1.0,
         };
         let device = train_device(&engine).autodiff();
         let (trainer, started_from) = match engine.weights_bytes() {

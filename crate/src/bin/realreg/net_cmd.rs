@@ -6,10 +6,156 @@ use std::time::Instant;
 
 use clap::Args;
 use realreg::net::bench::bench_forward;
-use realreg::net::{BnMode, BpnetConfig, Matcher, Selection};
+use realreg::net::{BnMode, BpnetConfig, EdgeFeatures, InputConfig, Matcher, Selection};
+use realreg::synth::{EulerRange, PairConfig, RotationRange};
 use realreg::train::OptimConfig;
 use realreg::train::run::{RunConfig, run};
 use serde_json::json;
+
+/// The training recipe shared by `train` and `bench train`: network switches and the pairs.
+#[derive(Args, Clone, Debug)]
+pub struct RecipeArgs {
+    /// Network size: small | reference.
+    #[arg(long, default_value = "small")]
+    size: String,
+    /// Source and target points per pair, e.g. 1024,768 (the reference) or 256,192.
+    #[arg(long, value_delimiter = ',', default_value = "1024,768")]
+    points: Vec<usize>,
+    /// Voxel edge for both clouds, normalised units (default: the reference's 0.0354 scaled
+    /// by √(1024 / source points), so the voxel grid keeps about as many cells as points).
+    #[arg(long)]
+    voxel: Option<f32>,
+    /// Label match distance, normalised units (default: 0.05 scaled as the voxel).
+    #[arg(long)]
+    match_threshold: Option<f32>,
+    /// DGCNN's first-layer edge features: xyz (the reference) | invariant.
+    #[arg(long, default_value = "xyz")]
+    edge: String,
+    /// Sinkhorn iterations (the reference: 50).
+    #[arg(long, default_value_t = 50)]
+    sinkhorn_iters: usize,
+    /// Absorb Sinkhorn's scalings into the log potentials every N iterations (10; 1 is the
+    /// reference's log domain, the most robust to large scores).
+    #[arg(long, default_value_t = 10)]
+    sinkhorn_absorb: usize,
+    /// Batch norm statistics: current | running (the ablation).
+    #[arg(long, default_value = "current")]
+    bn: String,
+    /// Training rotations: full (the paper's Euler box) | so3 (uniform) | DEG (each Euler
+    /// angle uniform in [0, DEG], e.g. 45 for DCP's range).
+    #[arg(long, default_value = "full")]
+    rotation: String,
+    /// Pairs per batch.
+    #[arg(long, default_value_t = 8)]
+    batch: usize,
+    /// Weight of labelled matches against bin labels in the NLL loss (1: the reference).
+    #[arg(long, default_value_t = 1.0)]
+    match_weight: f32,
+    /// Pose from the matching map: hard (the paper) | ransac (RANSAC on the two best rows per
+    /// column) | weighted; used by validation and stored in the weights.
+    #[arg(long, default_value = "hard")]
+    selection: String,
+    /// CPU threads (rayon); default: every core.
+    #[arg(long)]
+    threads: Option<usize>,
+}
+
+impl RecipeArgs {
+    /// The network configuration with its input section, and the pair generator settings.
+    pub fn build(&self) -> Result<(BpnetConfig, PairConfig), String> {
+        let mut net = BpnetConfig::preset(&self.size)
+            .ok_or_else(|| format!("--size {:?}: expected small or reference", self.size))?;
+        net.bn = match self.bn.as_str() {
+            "current" => BnMode::Current,
+            "running" => BnMode::Running,
+            other => return Err(format!("--bn {other:?}: expected current or running")),
+        };
+        net.edge_features = match self.edge.as_str() {
+            "xyz" => EdgeFeatures::Xyz,
+            "invariant" => EdgeFeatures::Invariant,
+            other => return Err(format!("--edge {other:?}: expected xyz or invariant")),
+        };
+        net.selection = parse_selection(&self.selection)?;
+        if !(self.match_weight.is_finite() && self.match_weight > 0.0) {
+            return Err(format!(
+                "--match-weight {}: must be positive",
+                self.match_weight
+            ));
+        }
+        if self.sinkhorn_iters == 0 {
+            return Err("--sinkhorn-iters must be at least 1".into());
+        }
+        net.sinkhorn.iterations = self.sinkhorn_iters;
+        net.sinkhorn.absorb_every = self.sinkhorn_absorb.max(1);
+        let [n, m] = <[usize; 2]>::try_from(self.points.as_slice())
+            .map_err(|_| "--points takes two counts, source,target (e.g. 1024,768)".to_owned())?;
+        if n < 16 || m < 16 {
+            return Err(format!(
+                "--points {n},{m}: each cloud needs at least 16 points"
+            ));
+        }
+        let reference = PairConfig::default();
+        let scale = (reference.num_source as f32 / n as f32).sqrt();
+        let voxel = self.voxel.unwrap_or(reference.voxel_size * scale);
+        let threshold = self
+            .match_threshold
+            .unwrap_or(reference.match_threshold * scale);
+        for (what, v) in [("--voxel", voxel), ("--match-threshold", threshold)] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(format!("{what} {v}: must be positive"));
+            }
+        }
+        let rotation = match self.rotation.as_str() {
+            "full" => RotationRange::Full,
+            "so3" => RotationRange::UniformSo3,
+            deg => {
+                let d: f32 = deg.parse().map_err(|_| {
+                    format!("--rotation {deg:?}: expected full, so3 or a maximum angle in degrees")
+                })?;
+                if !(d > 0.0 && d <= 180.0) {
+                    return Err(format!("--rotation {d}: the angle must be in (0, 180]"));
+                }
+                RotationRange::Euler(EulerRange {
+                    lo_deg: [0.0; 3],
+                    hi_deg: [d; 3],
+                })
+            }
+        };
+        net.input = InputConfig {
+            num_source: n,
+            num_target: m,
+            voxel_size: voxel,
+        };
+        net.validate()?;
+        let pair = PairConfig {
+            num_source: n,
+            num_target: m,
+            voxel_size: voxel,
+            match_threshold: threshold,
+            min_target_points: (m / 2).max(16),
+            rotation,
+            ..PairConfig::default()
+        };
+        Ok((net, pair))
+    }
+
+    /// Sizes rayon's global pool; call before any burn work.
+    pub fn set_threads(&self) {
+        if let Some(t) = self.threads {
+            // SAFETY: called first thing in the command, before any thread is started.
+            unsafe { std::env::set_var("RAYON_NUM_THREADS", t.max(1).to_string()) };
+        }
+    }
+
+    pub fn optim(&self, lr: f64, weight_decay: f64) -> OptimConfig {
+        OptimConfig {
+            batch: self.batch,
+            learning_rate: lr,
+            weight_decay,
+            match_weight: self.match_weight,
+        }
+    }
+}
 
 #[derive(Args)]
 pub struct TrainArgs {
@@ -17,22 +163,15 @@ pub struct TrainArgs {
     /// is resumed.
     #[arg(long)]
     out: PathBuf,
-    /// Network size: small | reference.
-    #[arg(long, default_value = "small")]
-    size: String,
+    #[command(flatten)]
+    recipe: RecipeArgs,
     /// Stop at this many iterations in total.
     #[arg(long, default_value_t = 30_000)]
     iterations: usize,
-    /// Pairs per batch.
-    #[arg(long, default_value_t = 8)]
-    batch: usize,
     #[arg(long, default_value_t = 1e-3)]
     lr: f64,
     #[arg(long, default_value_t = 1e-4)]
     weight_decay: f64,
-    /// Batch norm statistics: current | running (the ablation).
-    #[arg(long, default_value = "current")]
-    bn: String,
     /// Validate every N iterations on held-out pairs of unseen meshes.
     #[arg(long, default_value_t = 200)]
     validate_every: usize,
@@ -53,20 +192,12 @@ pub struct TrainArgs {
 }
 
 pub fn train(args: &TrainArgs) -> Result<bool, String> {
-    let mut net = BpnetConfig::preset(&args.size)
-        .ok_or_else(|| format!("--size {:?}: expected small or reference", args.size))?;
-    net.bn = match args.bn.as_str() {
-        "current" => BnMode::Current,
-        "running" => BnMode::Running,
-        other => return Err(format!("--bn {other:?}: expected current or running")),
-    };
+    args.recipe.set_threads();
+    let (net, pair) = args.recipe.build()?;
     let mut cfg = RunConfig::new(args.out.clone(), args.data.clone());
     cfg.net = net;
-    cfg.optim = OptimConfig {
-        batch: args.batch,
-        learning_rate: args.lr,
-        weight_decay: args.weight_decay,
-    };
+    cfg.pair = pair;
+    cfg.optim = args.recipe.optim(args.lr, args.weight_decay);
     cfg.iterations = args.iterations;
     cfg.validate_every = args.validate_every.max(1);
     cfg.val_pairs = args.val_pairs;
@@ -79,6 +210,61 @@ pub fn train(args: &TrainArgs) -> Result<bool, String> {
         println!("{v}");
     }
     Ok(true)
+}
+
+#[derive(Args)]
+pub struct BenchTrainArgs {
+    #[command(flatten)]
+    recipe: RecipeArgs,
+    /// Timed training steps (after one warm-up); medians are reported.
+    #[arg(long, default_value_t = 5)]
+    steps: usize,
+    /// Shared data directory (meshes/split.json).
+    #[arg(long, default_value = "../shared/data")]
+    data: PathBuf,
+    #[arg(long)]
+    json: bool,
+}
+
+/// `realreg bench train`: full training steps (forward, NLL, backward, Adam) on rendered
+/// pairs of the training split, timed by phase.
+pub fn bench_train(args: &BenchTrainArgs) -> Result<bool, String> {
+    args.recipe.set_threads();
+    let (net, pair) = args.recipe.build()?;
+    let optim = args.recipe.optim(1e-3, 1e-4);
+    let report = realreg::train::bench::bench_train(&net, &pair, optim, &args.data, args.steps)
+        .map_err(|e| e.to_string())?;
+    let mut v = serde_json::to_value(&report).map_err(|e| e.to_string())?;
+    if let Some(o) = v.as_object_mut() {
+        o.insert("threads".into(), json!(rayon_threads(args.recipe.threads)));
+        o.insert("edge".into(), json!(args.recipe.edge));
+        o.insert("peak_rss_mib".into(), json!(peak_rss_mib()));
+    }
+    if args.json {
+        println!("{v}");
+    } else {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&v).map_err(|e| e.to_string())?
+        );
+    }
+    Ok(true)
+}
+
+/// `hard | ransac | weighted`.
+pub fn parse_selection(s: &str) -> Result<Selection, String> {
+    match s {
+        "hard" => Ok(Selection::Hard),
+        "ransac" => Ok(Selection::Ransac),
+        "weighted" => Ok(Selection::Weighted),
+        other => Err(format!(
+            "--selection {other:?}: expected hard, ransac or weighted"
+        )),
+    }
+}
+
+fn rayon_threads(asked: Option<usize>) -> usize {
+    asked.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
 }
 
 #[derive(Args)]

@@ -52,6 +52,9 @@ pub struct RegisterCliArgs {
     /// or $REALREG_WEIGHTS).
     #[arg(long)]
     weights: Option<PathBuf>,
+    /// Override the weights' selection (bpnet): hard | ransac | weighted.
+    #[arg(long)]
+    selection: Option<String>,
     /// Refinement after the method: icp.
     #[arg(long)]
     refine: Option<String>,
@@ -107,6 +110,11 @@ pub fn register(args: &RegisterCliArgs) -> Result<bool, String> {
         seed: args.seed,
         repeat: args.repeat,
         weights: args.weights.clone(),
+        selection: args
+            .selection
+            .as_deref()
+            .map(crate::net_cmd::parse_selection)
+            .transpose()?,
     };
     let start = Instant::now();
     let report = run(&lib_args, &mut || start.elapsed().as_secs_f64() * 1e3)?;

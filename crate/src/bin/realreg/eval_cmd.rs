@@ -1,0 +1,290 @@
+//! `realreg eval bop | render | modelnet`: evaluation commands that print tables and write
+//! JSON (and, for BOP, the challenge's result CSV).
+
+use std::path::PathBuf;
+
+use clap::{Args, Subcommand};
+use realreg::eval::bop_eval::{BopEvalConfig, bop_csv, bop_table, eval_bop};
+use realreg::eval::pair_eval::{PairEval, eval_pairs, table_header, table_row};
+use realreg::net::Bpnet;
+use realreg::register::{Method, NetRef, Refine, RegisterOptions};
+use realreg::synth::{
+    Corpus, ModelNetConfig, ModelNetGenerator, PairConfig, PairGenerator, RotationRange, Split,
+    TrainingPair,
+};
+use serde_json::json;
+
+use crate::progress::Progress;
+
+#[derive(Subcommand)]
+pub enum EvalCommand {
+    /// Every annotated instance of a BOP dataset directory (LM-O, LM, TUD-L, HB, YCB-V).
+    Bop(EvalBopArgs),
+    /// Rendered depth of held-out meshes (`meshes/split.json`), full rotation range.
+    Render(EvalRenderArgs),
+    /// ModelNet40 unseen categories, partial-to-partial (the paper's table).
+    Modelnet(EvalModelnetArgs),
+}
+
+#[derive(Args, Clone)]
+pub struct MethodArgs {
+    /// icp | icp-plane | fgr | ransac | teaser | bpnet
+    #[arg(long)]
+    method: String,
+    /// Refinement after the method: icp.
+    #[arg(long)]
+    refine: Option<String>,
+    /// Network weights (bpnet; default: the bundled crate/weights/bpnet-small.rrw).
+    #[arg(long)]
+    weights: Option<PathBuf>,
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Write the results here as JSON.
+    #[arg(long)]
+    json: Option<PathBuf>,
+    /// Override the weights' selection: hard | ransac | weighted.
+    #[arg(long)]
+    selection: Option<String>,
+}
+
+impl MethodArgs {
+    fn method(&self) -> Result<Method, String> {
+        self.method.parse().map_err(|e| format!("--method: {e}"))
+    }
+
+    fn refine(&self) -> Result<Option<Refine>, String> {
+        self.refine
+            .as_deref()
+            .map(|r| r.parse().map_err(|e| format!("--refine: {e}")))
+            .transpose()
+    }
+
+    fn weights_path(&self) -> PathBuf {
+        self.weights
+            .clone()
+            .unwrap_or_else(realreg::net::weights::default_path)
+    }
+
+    fn load_net(&self) -> Result<Option<Bpnet>, String> {
+        if self.method()? != Method::Bpnet {
+            return Ok(None);
+        }
+        let path = self.weights_path();
+        let (mut net, _) = realreg::net::weights::load(&path, None, &realreg::net::cpu())
+            .map_err(|e| format!("{e} (weights {})", path.display()))?;
+        if let Some(s) = &self.selection {
+            net.config.selection = crate::net_cmd::parse_selection(s)?;
+        }
+        Ok(Some(net))
+    }
+
+    fn label(&self) -> String {
+        let mut s = self.method.clone();
+        if let Some(r) = &self.refine {
+            s.push_str(&format!(" + {r}"));
+        }
+        s
+    }
+
+    fn write_json(&self, v: &serde_json::Value) -> Result<(), String> {
+        if let Some(p) = &self.json {
+            let text = serde_json::to_string_pretty(v).map_err(|e| e.to_string())?;
+            std::fs::write(p, text).map_err(|e| format!("cannot write {}: {e}", p.display()))?;
+        }
+        Ok(())
+    }
+}
+
+#[derive(Args)]
+pub struct EvalBopArgs {
+    /// BOP dataset root (holds models/ and test/).
+    #[arg(long)]
+    root: PathBuf,
+    #[arg(long)]
+    scene: Option<u32>,
+    #[arg(long)]
+    im: Option<u32>,
+    #[arg(long)]
+    obj: Option<u32>,
+    #[command(flatten)]
+    m: MethodArgs,
+    /// The paper's real-data protocol: at least --min-points target points and visible
+    /// fraction at least --min-visib.
+    #[arg(long)]
+    paper_filter: bool,
+    #[arg(long, default_value_t = 4096)]
+    min_points: usize,
+    #[arg(long, default_value_t = 0.9)]
+    min_visib: f32,
+    /// Write the BOP challenge result CSV here.
+    #[arg(long)]
+    csv: Option<PathBuf>,
+}
+
+pub fn eval(cmd: &EvalCommand) -> Result<bool, String> {
+    match cmd {
+        EvalCommand::Bop(a) => bop(a),
+        EvalCommand::Render(a) => render(a),
+        EvalCommand::Modelnet(a) => modelnet(a),
+    }
+}
+
+fn bop(a: &EvalBopArgs) -> Result<bool, String> {
+    let cfg = BopEvalConfig {
+        root: a.root.clone(),
+        scene: a.scene,
+        im: a.im,
+        obj: a.obj,
+        method: a.m.method()?,
+        refine: a.m.refine()?,
+        weights: a.m.weights.clone(),
+        selection: a
+            .m
+            .selection
+            .as_deref()
+            .map(crate::net_cmd::parse_selection)
+            .transpose()?,
+        seed: a.m.seed,
+        min_target_points: a.paper_filter.then_some(a.min_points),
+        min_visib_fract: a.paper_filter.then_some(a.min_visib),
+    };
+    let mut bar = Progress::new("eval bop", 0);
+    let e = eval_bop(&cfg, &mut |done, total| bar.update(done, total, ""))?;
+    bar.finish();
+    print!("{}", bop_table(&e));
+    if a.paper_filter {
+        let f = &e.filters;
+        println!(
+            "paper filter: {} annotated, {} removed by visib_fract < {}, {} by < {} target points",
+            f.annotated, f.removed_visib_fract, a.min_visib, f.removed_target_points, a.min_points
+        );
+    }
+    a.m.write_json(&serde_json::to_value(&e).map_err(|e| e.to_string())?)?;
+    if let Some(p) = &a.csv {
+        std::fs::write(p, bop_csv(&e)).map_err(|e| format!("cannot write {}: {e}", p.display()))?;
+    }
+    Ok(true)
+}
+
+#[derive(Args)]
+pub struct EvalRenderArgs {
+    /// Mesh split of `meshes/split.json`: test_unseen_categories | test_industrial_cad | …
+    #[arg(long, default_value = "test_unseen_categories")]
+    split: String,
+    /// Pairs to evaluate.
+    #[arg(long, default_value_t = 100)]
+    count: usize,
+    #[command(flatten)]
+    m: MethodArgs,
+    /// Shared data directory.
+    #[arg(long, default_value = "../shared/data")]
+    data: PathBuf,
+}
+
+fn run_pairs(m: &MethodArgs, pairs: &[TrainingPair], title: &str) -> Result<PairEval, String> {
+    let net = m.load_net()?;
+    let device = realreg::net::cpu();
+    let prepare = net
+        .as_ref()
+        .map(|n| n.config().input.prepare_config(m.seed));
+    let net_ref = match (&net, &prepare) {
+        (Some(n), Some(p)) => Some(NetRef {
+            net: n,
+            device: &device,
+            prepare: p,
+        }),
+        _ => None,
+    };
+    let opts = RegisterOptions {
+        method: m.method()?,
+        refine: m.refine()?,
+        seed: m.seed,
+        ..Default::default()
+    };
+    let mut bar = Progress::new(title, pairs.len());
+    let e = eval_pairs(pairs, &opts, net_ref, &mut |d, t| bar.update(d, t, ""));
+    bar.finish();
+    let weights = net.as_ref().map(|_| m.weights_path().display().to_string());
+    println!("{}", table_header());
+    if m.refine.is_some() {
+        println!("{}", table_row(&format!("{} (coarse)", m.method), &e, true));
+    }
+    println!("{}", table_row(&m.label(), &e, false));
+    println!(
+        "{} pairs, median rotation error {:.1}°, median translation error {:.3}, {} failures, \
+         median {:.0} ms{}",
+        e.pairs,
+        e.median_rot_err_deg,
+        e.median_trans_err,
+        e.failures,
+        e.median_time_ms,
+        weights
+            .as_ref()
+            .map_or(String::new(), |w| format!(", weights {w}"))
+    );
+    let mut v = serde_json::to_value(&e).map_err(|e| e.to_string())?;
+    if let Some(o) = v.as_object_mut() {
+        o.insert("method".into(), json!(m.method));
+        o.insert("refine".into(), json!(m.refine));
+        o.insert("weights".into(), json!(weights));
+        o.insert("protocol".into(), json!(title));
+    }
+    m.write_json(&v)?;
+    Ok(e)
+}
+
+fn render(a: &EvalRenderArgs) -> Result<bool, String> {
+    let corpus = Corpus::from_split(&a.data, &a.split).map_err(|e| e.to_string())?;
+    let (corpus, _) = corpus.skip_broken().map_err(|e| e.to_string())?;
+    // Observations as dense as the reference's training input; every method prepares them
+    // its own way (the network to the input its weights were trained on).
+    let cfg = PairConfig {
+        rotation: RotationRange::Full,
+        seed: a.m.seed ^ 0xE7A1_0000,
+        ..PairConfig::default()
+    };
+    let mut g = PairGenerator::new(corpus, cfg).map_err(|e| e.to_string())?;
+    let pairs = (0..a.count)
+        .map(|_| g.next_pair())
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(|e| e.to_string())?;
+    run_pairs(&a.m, &pairs, &format!("eval render {}", a.split))?;
+    Ok(true)
+}
+
+#[derive(Args)]
+pub struct EvalModelnetArgs {
+    /// 45 (DCP's [0°, 45°] Euler range) | full (the paper's headline table).
+    #[arg(long, default_value = "full")]
+    range: String,
+    #[arg(long, default_value_t = 200)]
+    count: usize,
+    #[command(flatten)]
+    m: MethodArgs,
+    /// ModelNet40 directory (modelnet40_normal_resampled layout).
+    #[arg(
+        long,
+        default_value = "../shared/data/modelnet40_normal_resampled_subset"
+    )]
+    root: PathBuf,
+}
+
+fn modelnet(a: &EvalModelnetArgs) -> Result<bool, String> {
+    let rotation = match a.range.as_str() {
+        "45" => RotationRange::ModelNet45,
+        "full" => RotationRange::Full,
+        r => return Err(format!("--range {r:?}: expected 45 or full")),
+    };
+    let cfg = ModelNetConfig {
+        rotation,
+        seed: a.m.seed,
+        ..ModelNetConfig::default()
+    };
+    let g = ModelNetGenerator::open_unseen(&a.root, Split::Test, cfg).map_err(|e| e.to_string())?;
+    let pairs = (0..a.count)
+        .map(|i| g.pair_at(i))
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(|e| e.to_string())?;
+    run_pairs(&a.m, &pairs, &format!("eval modelnet {}", a.range))?;
+    Ok(true)
+}

@@ -1,0 +1,395 @@
+//! `realreg eval bop`: every annotated instance of a BOP dataset directory registered with one
+//! method, scored against the ground truth (rotation / translation error, ADD or ADD-S for
+//! symmetric objects, correct at 0.1 · diameter), with the paper's real-data filter as an
+//! option, the results as JSON and as a BOP result CSV.
+
+use std::path::{Path, PathBuf};
+
+use serde::Serialize;
+use serde_json::Value;
+
+use crate::io::bop::BopDataset;
+use crate::register::cli::{RegisterArgs, TargetSource, run};
+use crate::register::{Method, Refine};
+
+/// What to evaluate.
+#[derive(Clone, Debug)]
+pub struct BopEvalConfig {
+    pub root: PathBuf,
+    pub scene: Option<u32>,
+    pub im: Option<u32>,
+    pub obj: Option<u32>,
+    pub method: Method,
+    pub refine: Option<Refine>,
+    pub weights: Option<PathBuf>,
+    /// Overrides the weights' selection.
+    pub selection: Option<crate::net::Selection>,
+    pub seed: u64,
+    /// The paper's real-data protocol: keep instances with at least this many target points…
+    pub min_target_points: Option<usize>,
+    /// …and a visible fraction at least this.
+    pub min_visib_fract: Option<f32>,
+}
+
+/// One registered instance.
+#[derive(Clone, Debug, Serialize)]
+pub struct BopInstance {
+    pub scene_id: u32,
+    pub im_id: u32,
+    pub obj_id: u32,
+    /// Row-major 3 × 3.
+    #[serde(rename = "cam_R_m2c")]
+    pub cam_r_m2c: Vec<f32>,
+    /// Dataset unit (BOP: mm).
+    pub cam_t_m2c: Vec<f32>,
+    pub rot_err_deg: f32,
+    pub trans_err: f32,
+    /// ADD, or ADD-S for objects the dataset marks symmetric.
+    pub add: f32,
+    pub symmetric: bool,
+    pub diameter: f32,
+    pub add_ok: bool,
+    pub time_ms: f64,
+    /// A registration error (the instance counts as wrong).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub error: Option<String>,
+}
+
+/// Instances removed by each filter of the paper's protocol.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct FilterCounts {
+    /// Annotated images left out because their depth file is absent.
+    pub images_without_depth: usize,
+    pub annotated: usize,
+    pub removed_visib_fract: usize,
+    pub removed_target_points: usize,
+    pub evaluated: usize,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct BopEval {
+    pub method: String,
+    pub refine: Option<String>,
+    pub weights: Option<String>,
+    pub instances: Vec<BopInstance>,
+    pub filters: FilterCounts,
+    pub correct: usize,
+    pub median_rot_err_deg: f32,
+    pub median_time_ms: f64,
+}
+
+fn numeric_dirs(dir: &Path) -> Result<Vec<u32>, String> {
+    let rd = std::fs::read_dir(dir).map_err(|e| format!("cannot list {}: {e}", dir.display()))?;
+    let mut ids: Vec<u32> = rd
+        .filter_map(|e| e.ok())
+        .filter(|e| e.path().is_dir())
+        .filter_map(|e| e.file_name().to_str().and_then(|s| s.parse().ok()))
+        .collect();
+    ids.sort();
+    Ok(ids)
+}
+
+fn f32s(v: &Value) -> Vec<f32> {
+    v.as_array()
+        .map(|a| {
+            a.iter()
+                .filter_map(|x| x.as_f64())
+                .map(|x| x as f32)
+                .collect()
+        })
+        .unwrap_or_default()
+}
+
+/// Runs the evaluation; `progress(done, total)` after each instance.
+pub fn eval_bop(
+    cfg: &BopEvalConfig,
+    progress: &mut dyn FnMut(usize, usize),
+) -> Result<BopEval, String> {
+    let ds = BopDataset::new(&cfg.root);
+    let scenes = match cfg.scene {
+        Some(s) => vec![s],
+        None => numeric_dirs(&cfg.root.join(&ds.split))?,
+    };
+    // (scene, image, object) of every annotated instance that passes the filters.
+    let mut todo = Vec::new();
+    let mut filters = FilterCounts::default();
+    for s in scenes {
+        let scene = ds.scene(s).map_err(|e| e.to_string())?;
+        for (&im, image) in &scene.images {
+            if cfg.im.is_some_and(|i| i != im) {
+                continue;
+            }
+            // A directory may hold the annotations of a whole scene and the depth of a few
+            // images (the LM-O sample): every image with depth is evaluated, the rest counted.
+            if cfg.im.is_none() && !scene.depth_path(im).is_file() {
+                filters.images_without_depth += 1;
+                continue;
+            }
+            for o in &image.objects {
+                if cfg.obj.is_some_and(|i| i != o.obj_id) {
+                    continue;
+                }
+                filters.annotated += 1;
+                if let Some(min) = cfg.min_visib_fract {
+                    let v = o.info.as_ref().map_or(0.0, |i| i.visib_fract);
+                    if v < min {
+                        filters.removed_visib_fract += 1;
+                        continue;
+                    }
+                }
+                if let Some(min) = cfg.min_target_points {
+                    let mesh = ds.load_model(o.obj_id).map_err(|e| e.to_string())?;
+                    let t = crate::register::bop::load_bop_target(&ds, s, im, o.obj_id, &mesh)
+                        .map_err(|e| e.to_string())?;
+                    if t.cloud.len() < min {
+                        filters.removed_target_points += 1;
+                        continue;
+                    }
+                }
+                todo.push((s, im, o.obj_id));
+            }
+        }
+    }
+    filters.evaluated = todo.len();
+    let start = std::time::Instant::now();
+    let mut clock = || start.elapsed().as_secs_f64() * 1e3;
+    let mut instances = Vec::with_capacity(todo.len());
+    for (n, &(scene_id, im_id, obj_id)) in todo.iter().enumerate() {
+        let args = RegisterArgs {
+            model: ds.model_path(obj_id),
+            target: TargetSource::Bop {
+                root: cfg.root.clone(),
+                scene: scene_id,
+                im: im_id,
+                obj: obj_id,
+            },
+            init: None,
+            method: cfg.method,
+            refine: cfg.refine,
+            voxel: None,
+            max_corr: None,
+            iters: None,
+            seed: cfg.seed,
+            repeat: 1,
+            weights: cfg.weights.clone(),
+            selection: cfg.selection,
+        };
+        let inst = match run(&args, &mut clock) {
+            Ok(v) => {
+                let g = &v["gt"];
+                let symmetric = g["symmetric"].as_bool().unwrap_or(false);
+                let add = if symmetric { &g["add_s"] } else { &g["add"] };
+                BopInstance {
+                    scene_id,
+                    im_id,
+                    obj_id,
+                    cam_r_m2c: f32s(&v["cam_R_m2c"]),
+                    cam_t_m2c: f32s(&v["cam_t_m2c"]),
+                    rot_err_deg: g["rotation_deg"].as_f64().unwrap_or(f64::NAN) as f32,
+                    trans_err: g["translation"].as_f64().unwrap_or(f64::NAN) as f32,
+                    add: add.as_f64().unwrap_or(f64::NAN) as f32,
+                    symmetric,
+                    diameter: g["diameter"].as_f64().unwrap_or(f64::NAN) as f32,
+                    add_ok: g["correct"].as_bool().unwrap_or(false),
+                    time_ms: v["time_ms"].as_f64().unwrap_or(0.0),
+                    error: None,
+                }
+            }
+            Err(e) => BopInstance {
+                scene_id,
+                im_id,
+                obj_id,
+                cam_r_m2c: vec![],
+                cam_t_m2c: vec![],
+                rot_err_deg: f32::NAN,
+                trans_err: f32::NAN,
+                add: f32::NAN,
+                symmetric: false,
+                diameter: f32::NAN,
+                add_ok: false,
+                time_ms: 0.0,
+                error: Some(e),
+            },
+        };
+        instances.push(inst);
+        progress(n + 1, todo.len());
+    }
+    let mut rot: Vec<f32> = instances
+        .iter()
+        .map(|i| {
+            if i.rot_err_deg.is_nan() {
+                180.0
+            } else {
+                i.rot_err_deg
+            }
+        })
+        .collect();
+    rot.sort_by(f32::total_cmp);
+    let mut times: Vec<f64> = instances.iter().map(|i| i.time_ms).collect();
+    times.sort_by(f64::total_cmp);
+    let weights = (cfg.method == Method::Bpnet).then(|| {
+        cfg.weights
+            .clone()
+            .unwrap_or_else(crate::net::weights::default_path)
+            .display()
+            .to_string()
+    });
+    Ok(BopEval {
+        method: cfg.method.name().to_string(),
+        refine: cfg.refine.map(|r| r.to_string()),
+        weights,
+        correct: instances.iter().filter(|i| i.add_ok).count(),
+        median_rot_err_deg: rot.get(rot.len() / 2).copied().unwrap_or(f32::NAN),
+        median_time_ms: times.get(times.len() / 2).copied().unwrap_or(0.0),
+        instances,
+        filters,
+    })
+}
+
+/// The BOP challenge result CSV (`scene_id,im_id,obj_id,score,R,t,time`; R row-major and t
+/// space-separated; time in seconds, -1 when unknown). Failed instances are left out.
+pub fn bop_csv(eval: &BopEval) -> String {
+    let mut s = String::from("scene_id,im_id,obj_id,score,R,t,time\n");
+    let join = |v: &[f32]| {
+        v.iter()
+            .map(|x| format!("{x}"))
+            .collect::<Vec<_>>()
+            .join(" ")
+    };
+    for i in eval.instances.iter().filter(|i| i.error.is_none()) {
+        s.push_str(&format!(
+            "{},{},{},1,{},{},{}\n",
+            i.scene_id,
+            i.im_id,
+            i.obj_id,
+            join(&i.cam_r_m2c),
+            join(&i.cam_t_m2c),
+            i.time_ms / 1e3
+        ));
+    }
+    s
+}
+
+/// The per-instance table.
+pub fn bop_table(eval: &BopEval) -> String {
+    let mut s = format!(
+        "{:>5} {:>5} {:>4} {:>9} {:>10} {:>10} {:>4} {:>4} {:>8}\n",
+        "scene", "im", "obj", "rot °", "trans", "ADD(-S)", "sym", "ok", "ms"
+    );
+    for i in &eval.instances {
+        match &i.error {
+            None => s.push_str(&format!(
+                "{:>5} {:>5} {:>4} {:>9.1} {:>10.1} {:>10.1} {:>4} {:>4} {:>8.0}\n",
+                i.scene_id,
+                i.im_id,
+                i.obj_id,
+                i.rot_err_deg,
+                i.trans_err,
+                i.add,
+                if i.symmetric { "S" } else { "" },
+                if i.add_ok { "✓" } else { "✗" },
+                i.time_ms
+            )),
+            Some(e) => s.push_str(&format!(
+                "{:>5} {:>5} {:>4} error: {e}\n",
+                i.scene_id, i.im_id, i.obj_id
+            )),
+        }
+    }
+    s.push_str(&format!(
+        "ADD(-S)-0.1d: {}/{}  method {}{}{}\n",
+        eval.correct,
+        eval.instances.len(),
+        eval.method,
+        eval.refine
+            .as_ref()
+            .map_or(String::new(), |r| format!(" + {r}")),
+        eval.weights
+            .as_ref()
+            .map_or(String::new(), |w| format!("  weights {w}"))
+    ));
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::io::testdata::data_dir;
+
+    fn config(method: Method) -> BopEvalConfig {
+        BopEvalConfig {
+            root: data_dir().join("bop_lmo_sample"),
+            scene: None,
+            im: None,
+            obj: None,
+            method,
+            refine: None,
+            weights: None,
+            selection: None,
+            seed: 0,
+            min_target_points: None,
+            min_visib_fract: None,
+        }
+    }
+
+    #[test]
+    fn every_lmo_instance_is_scored_and_written_as_bop_csv() {
+        let mut calls = 0;
+        let e = eval_bop(&config(Method::Icp), &mut |done, total| {
+            calls += 1;
+            assert_eq!(total, 8);
+            assert_eq!(done, calls);
+        })
+        .unwrap();
+        assert_eq!(
+            e.instances.len(),
+            8,
+            "LM-O scene 2 image 3 annotates 8 objects"
+        );
+        assert!(
+            e.filters.images_without_depth > 100,
+            "the sample ships one depth image"
+        );
+        let mut ids: Vec<u32> = e.instances.iter().map(|i| i.obj_id).collect();
+        ids.sort();
+        assert_eq!(ids, vec![1, 5, 6, 8, 9, 10, 11, 12]);
+        for i in &e.instances {
+            assert!(i.error.is_none(), "{:?}", i.error);
+            assert_eq!((i.cam_r_m2c.len(), i.cam_t_m2c.len()), (9, 3));
+            assert_eq!(i.add_ok, i.add < 0.1 * i.diameter, "object {}", i.obj_id);
+            assert_eq!(
+                i.symmetric,
+                [10, 11].contains(&i.obj_id),
+                "models_info symmetries"
+            );
+        }
+        assert_eq!(e.correct, e.instances.iter().filter(|i| i.add_ok).count());
+        let csv = bop_csv(&e);
+        let lines: Vec<&str> = csv.lines().collect();
+        assert_eq!(lines.len(), 9);
+        assert_eq!(lines[0], "scene_id,im_id,obj_id,score,R,t,time");
+        let fields: Vec<&str> = lines[1].split(',').collect();
+        assert_eq!(fields.len(), 7);
+        assert_eq!(fields[4].split(' ').count(), 9);
+        assert!(bop_table(&e).contains("ADD(-S)-0.1d:"));
+    }
+
+    #[test]
+    fn the_paper_filter_counts_what_it_removes() {
+        let mut c = config(Method::Icp);
+        c.obj = Some(5);
+        c.min_visib_fract = Some(0.9);
+        c.min_target_points = Some(1_000_000);
+        let e = eval_bop(&c, &mut |_, _| {}).unwrap();
+        let f = &e.filters;
+        assert_eq!(f.annotated, 1);
+        assert_eq!(f.removed_visib_fract + f.removed_target_points, 1);
+        assert_eq!(f.evaluated, 0);
+        assert!(e.instances.is_empty());
+        // A dataset directory without test/ names the path.
+        let mut bad = config(Method::Icp);
+        bad.root = data_dir().join("no_such_dataset");
+        let err = eval_bop(&bad, &mut |_, _| {}).unwrap_err();
+        assert!(err.contains("no_such_dataset"), "{err}");
+    }
+}
