@@ -283,6 +283,7 @@ pub fn kabsch(
 /// Throughput of synthetic training pairs (rendered-depth protocol, reference sizes, procedural
 /// corpus, one thread): makes `count` pairs from `seed` (a BigInt) and returns
 /// `realreg::synth::bench::BenchReport` as JSON, timed with `Date.now()`.
+#[cfg(feature = "bench")]
 #[wasm_bindgen(js_name = benchSynth)]
 pub fn bench_synth(count: usize, seed: u64) -> Result<String, JsValue> {
     let mut clock = || js_sys::Date::now() / 1000.0;
@@ -295,7 +296,7 @@ pub fn bench_synth(count: usize, seed: u64) -> Result<String, JsValue> {
 /// BPNet's forward time on one pair (1024 source / 768 target points, freshly initialised
 /// `size` = `small` | `reference`, one thread): `realreg::net::bench::ForwardBench` as JSON,
 /// timed with `Date.now()` (the median of `repeat` passes after a warm-up).
-#[cfg(feature = "net")]
+#[cfg(all(feature = "net", feature = "bench"))]
 #[wasm_bindgen(js_name = benchNet)]
 pub fn bench_net(size: &str, repeat: usize) -> Result<String, JsValue> {
     let config = crate::net::BpnetConfig::preset(size).ok_or_else(|| {
@@ -349,6 +350,7 @@ pub fn icp(
 
 /// The ICP timing case of `realreg::classical::bench` on a PCD file's bytes, timed with
 /// `performance.now()` (falling back to `Date.now()`); returns its report as JSON.
+#[cfg(feature = "bench")]
 #[wasm_bindgen(js_name = benchIcp)]
 pub fn bench_icp(pcd: &[u8], voxel: f32, repeat: usize) -> Result<String, JsValue> {
     let report = crate::classical::bench::run_icp_case(pcd, voxel, repeat, &mut convert::now_ms)

@@ -168,18 +168,21 @@ pub fn run(cfg: &RunConfig, progress: &mut dyn FnMut(&Value)) -> Result<Option<V
         seed: cfg.seed,
         ..cfg.pair
     };
-    let mut data = PairGenerator::new(corpus(cfg, &cfg.train_split)?, pair)?;
+    let data = PairGenerator::new(corpus(cfg, &cfg.train_split)?, pair)?;
     let val = validation_pairs(cfg)?;
+    // Pairs are made on a second thread while the step runs (the step barely uses a second
+    // core at these sizes); each batch is a function of (seed, iteration) only, so a resumed
+    // run draws the batches the straight run would have drawn, whatever the timing.
+    let batches = prefetch(data, cfg.seed, cfg.optim.batch, trainer.iteration..cfg.iterations);
     let start = Instant::now();
     let (mut window_loss, mut window_n, mut window_t) = (0.0f64, 0usize, Instant::now());
     let mut data_s = 0.0f64;
     let mut last_val = None;
     while trainer.iteration < cfg.iterations {
         let t_data = Instant::now();
-        // Each batch is a function of (seed, iteration): a resumed run draws the batches the
-        // straight run would have drawn.
-        data.rng = batch_rng(cfg.seed, trainer.iteration);
-        let batch = data.next_batch(cfg.optim.batch)?;
+        let batch = batches
+            .recv()
+            .map_err(|_| TrainError::Config("the pair generator thread stopped".into()))??;
         data_s += t_data.elapsed().as_secs_f64();
         let s = trainer.step_on(&batch)?;
         window_loss += s.loss as f64;
@@ -223,6 +226,28 @@ pub fn run(cfg: &RunConfig, progress: &mut dyn FnMut(&Value)) -> Result<Option<V
         }
     }
     Ok(last_val)
+}
+
+/// Batches for `iterations`, made on their own thread, two ahead of the consumer; the thread
+/// ends when the receiver is dropped or after the last iteration (or the first error).
+fn prefetch(
+    mut data: PairGenerator,
+    seed: u64,
+    batch: usize,
+    iterations: std::ops::Range<usize>,
+) -> std::sync::mpsc::Receiver<Result<crate::synth::Batch, crate::synth::SynthError>> {
+    let (tx, rx) = std::sync::mpsc::sync_channel(2);
+    std::thread::spawn(move || {
+        for it in iterations {
+            data.rng = batch_rng(seed, it);
+            let b = data.next_batch(batch);
+            let failed = b.is_err();
+            if tx.send(b).is_err() || failed {
+                break;
+            }
+        }
+    });
+    rx
 }
 
 /// The random stream of the batch drawn at `iteration` of a run seeded `seed`.

@@ -13,13 +13,16 @@ use realreg::train::run::{RunConfig, run};
 use serde_json::json;
 
 /// The training recipe shared by `train` and `bench train`: network switches and the pairs.
+/// The defaults are the recipe of the shipped weights (`crate/weights/MODEL_CARD.md`); the
+/// paper's is `--points 1024,768 --edge xyz --sinkhorn-iters 50 --sinkhorn-absorb 10
+/// --match-weight 1 --selection hard`.
 #[derive(Args, Clone, Debug)]
 pub struct RecipeArgs {
     /// Network size: small | reference.
     #[arg(long, default_value = "small")]
     size: String,
     /// Source and target points per pair, e.g. 1024,768 (the reference) or 256,192.
-    #[arg(long, value_delimiter = ',', default_value = "1024,768")]
+    #[arg(long, value_delimiter = ',', default_value = "256,192")]
     points: Vec<usize>,
     /// Voxel edge for both clouds, normalised units (default: the reference's 0.0354 scaled
     /// by √(1024 / source points), so the voxel grid keeps about as many cells as points).
@@ -29,14 +32,15 @@ pub struct RecipeArgs {
     #[arg(long)]
     match_threshold: Option<f32>,
     /// DGCNN's first-layer edge features: xyz (the reference) | invariant.
-    #[arg(long, default_value = "xyz")]
+    #[arg(long, default_value = "invariant")]
     edge: String,
     /// Sinkhorn iterations (the reference: 50).
-    #[arg(long, default_value_t = 50)]
-    sinkhorn_iters: usize,
-    /// Absorb Sinkhorn's scalings into the log potentials every N iterations (10; 1 is the
-    /// reference's log domain, the most robust to large scores).
     #[arg(long, default_value_t = 10)]
+    sinkhorn_iters: usize,
+    /// Absorb Sinkhorn's scalings into the log potentials every N iterations (1: the
+    /// reference's log domain, robust to the confident scores a trained network gives; 10:
+    /// the faster scaling form, whose training runs here diverged to NaN with invariant edges).
+    #[arg(long, default_value_t = 1)]
     sinkhorn_absorb: usize,
     /// Batch norm statistics: current | running (the ablation).
     #[arg(long, default_value = "current")]
@@ -49,11 +53,11 @@ pub struct RecipeArgs {
     #[arg(long, default_value_t = 8)]
     batch: usize,
     /// Weight of labelled matches against bin labels in the NLL loss (1: the reference).
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = 3.0)]
     match_weight: f32,
     /// Pose from the matching map: hard (the paper) | ransac (RANSAC on the two best rows per
     /// column) | weighted; used by validation and stored in the weights.
-    #[arg(long, default_value = "hard")]
+    #[arg(long, default_value = "ransac")]
     selection: String,
     /// CPU threads (rayon); default: every core.
     #[arg(long)]
