@@ -209,7 +209,23 @@ pub fn train(args: &TrainArgs) -> Result<bool, String> {
     cfg.log_every = args.log_every.max(1);
     cfg.time_limit_s = args.time_limit;
     cfg.seed = args.seed;
-    let last = run(&cfg, &mut |line| eprintln!("{line}")).map_err(|e| e.to_string())?;
+    let mut bar = crate::progress::Progress::new("train", cfg.iterations);
+    let total = cfg.iterations;
+    let last = run(&cfg, &mut |line| {
+        bar.println(&line.to_string());
+        if line["kind"] == "step"
+            && let Some(it) = line["iteration"].as_u64()
+        {
+            let msg = format!(
+                "loss {:.3}  {:.1} pairs/s",
+                line["loss"].as_f64().unwrap_or(f64::NAN),
+                line["pairs_per_s"].as_f64().unwrap_or(0.0)
+            );
+            bar.update(it as usize, total, &msg);
+        }
+    })
+    .map_err(|e| e.to_string())?;
+    bar.finish();
     if let Some(v) = last {
         println!("{v}");
     }

@@ -30,6 +30,15 @@ impl Progress {
         }
     }
 
+    /// Prints a line above the bar (plain stderr when the bar is hidden).
+    pub fn println(&self, line: &str) {
+        if self.0.is_hidden() {
+            eprintln!("{line}");
+        } else {
+            self.0.println(line);
+        }
+    }
+
     pub fn finish(&mut self) {
         self.0.finish_and_clear();
     }

@@ -1,0 +1,168 @@
+// The 3D view: three.js's WebGPURenderer (WebGL2 where WebGPU is missing), orbit controls, the
+// observed points, the model at its start pose (grey wireframe) and at the registered pose
+// (solid), and a transform gizmo to correct the pose by hand.
+//
+// Everything lives in the camera frame of the capture (OpenCV: +X right, +Y down, +Z forward)
+// under one group turned by 180° about X, so three's camera (looking down −Z, +Y up) sees the
+// scene as the sensor did from the origin.
+import * as THREE from "three/webgpu";
+import { OrbitControls } from "three/addons/controls/OrbitControls.js";
+import { TransformControls } from "three/addons/controls/TransformControls.js";
+
+export interface MeshData {
+  vertices: Float32Array;
+  triangles: Uint32Array;
+}
+
+export class View {
+  private static cube = new THREE.BoxGeometry(1, 1, 1);
+  private static pointMaterial = new THREE.MeshBasicMaterial({ color: 0x5ad1ff });
+  readonly renderer: THREE.WebGPURenderer;
+  private scene = new THREE.Scene();
+  private camera: THREE.PerspectiveCamera;
+  private controls: OrbitControls;
+  private gizmo: TransformControls;
+  private root = new THREE.Group();
+  private observed: THREE.InstancedMesh | null = null;
+  private before: THREE.Mesh | null = null;
+  private after: THREE.Mesh | null = null;
+  private onGizmo: ((cameraFromModel: Float32Array) => void) | null = null;
+
+  private constructor(private el: HTMLElement, renderer: THREE.WebGPURenderer) {
+    this.renderer = renderer;
+    this.camera = new THREE.PerspectiveCamera(45, 1, 1, 10000);
+    this.root.rotation.x = Math.PI;
+    this.scene.add(this.root);
+    this.scene.background = new THREE.Color(0x10151d);
+    this.scene.add(new THREE.HemisphereLight(0xffffff, 0x334455, 2.2));
+    const sun = new THREE.DirectionalLight(0xffffff, 1.5);
+    sun.position.set(0, 0, 1);
+    this.scene.add(sun);
+    this.controls = new OrbitControls(this.camera, renderer.domElement);
+    this.gizmo = new TransformControls(this.camera, renderer.domElement);
+    this.gizmo.setSize(0.8);
+    this.gizmo.addEventListener("dragging-changed", (e: { value: unknown }) => {
+      this.controls.enabled = !e.value;
+    });
+    this.gizmo.addEventListener("objectChange", () => {
+      if (this.after && this.onGizmo) {
+        this.after.updateMatrix();
+        this.onGizmo(new Float32Array(this.after.matrix.elements));
+      }
+    });
+    this.scene.add(this.gizmo.getHelper());
+    window.addEventListener("keydown", (e) => {
+      if (e.key === "r") this.gizmo.setMode("rotate");
+      if (e.key === "t") this.gizmo.setMode("translate");
+    });
+    new ResizeObserver(() => this.resize()).observe(el);
+    this.resize();
+    renderer.setAnimationLoop(() => {
+      this.controls.update();
+      renderer.render(this.scene, this.camera);
+    });
+  }
+
+  static async create(el: HTMLElement): Promise<View> {
+    const renderer = new THREE.WebGPURenderer({ antialias: true });
+    await renderer.init();
+    el.appendChild(renderer.domElement);
+    return new View(el, renderer);
+  }
+
+  /** Whether the renderer runs on WebGPU (false: three's WebGL2 fallback). */
+  get isWebGPU(): boolean {
+    return Boolean((this.renderer.backend as { isWebGPUBackend?: boolean }).isWebGPUBackend);
+  }
+
+  private resize() {
+    const w = Math.max(this.el.clientWidth, 1);
+    const h = Math.max(this.el.clientHeight, 1);
+    this.renderer.setSize(w, h, false);
+    this.renderer.domElement.style.width = "100%";
+    this.renderer.domElement.style.height = "100%";
+    this.camera.aspect = w / h;
+    this.camera.updateProjectionMatrix();
+  }
+
+  /** The observed points (camera frame), as small instanced cubes (WebGPU has no point size). */
+  setObserved(points: Float32Array, pointSize: number, fyOverHeight?: number) {
+    // The old instances are only removed: disposing a geometry that three's WebGPU backend
+    // has drawn throws in r187 ("Invalid unregisterToken"), so one unit cube is shared.
+    if (this.observed) this.root.remove(this.observed);
+    const n = points.length / 3;
+    const inst = new THREE.InstancedMesh(View.cube, View.pointMaterial, Math.max(n, 1));
+    const m = new THREE.Matrix4();
+    const c = new THREE.Vector3();
+    const q = new THREE.Quaternion();
+    const size = new THREE.Vector3(pointSize, pointSize, pointSize);
+    const p = new THREE.Vector3();
+    for (let i = 0; i < n; i++) {
+      m.compose(p.set(points[3 * i], points[3 * i + 1], points[3 * i + 2]), q, size);
+      inst.setMatrixAt(i, m);
+      c.x += points[3 * i] / n;
+      c.y += points[3 * i + 1] / n;
+      c.z += points[3 * i + 2] / n;
+    }
+    inst.count = n;
+    inst.instanceMatrix.needsUpdate = true;
+    this.observed = inst;
+    this.root.add(inst);
+    // Look from the sensor (the origin) at the observation's centroid.
+    if (fyOverHeight) {
+      this.camera.fov = (2 * Math.atan(0.5 / fyOverHeight) * 180) / Math.PI;
+    }
+    this.camera.near = Math.max(c.length() / 100, 0.001);
+    this.camera.far = c.length() * 10 + 1;
+    this.camera.updateProjectionMatrix();
+    this.camera.position.set(0, 0, 0);
+    const target = new THREE.Vector3(c.x, -c.y, -c.z); // the root's 180° turn about X
+    this.controls.target.copy(target);
+    this.camera.lookAt(target);
+    this.controls.update();
+  }
+
+  /** The model, shown at `before` (wireframe) and at `after` (solid) poses. */
+  setModel(mesh: MeshData) {
+    for (const o of [this.before, this.after]) if (o) this.root.remove(o); // see setObserved
+    this.gizmo.detach();
+    const geo = new THREE.BufferGeometry();
+    geo.setAttribute("position", new THREE.BufferAttribute(mesh.vertices, 3));
+    geo.setIndex(new THREE.BufferAttribute(mesh.triangles, 1));
+    geo.computeVertexNormals();
+    this.before = new THREE.Mesh(geo, new THREE.MeshBasicMaterial({ color: 0x8892a0, wireframe: true, transparent: true, opacity: 0.35 }));
+    this.after = new THREE.Mesh(geo, new THREE.MeshStandardMaterial({ color: 0xffa640, roughness: 0.6, transparent: true, opacity: 0.85 }));
+    for (const o of [this.before, this.after]) {
+      o.matrixAutoUpdate = true;
+      o.visible = false;
+      this.root.add(o);
+    }
+  }
+
+  private static place(o: THREE.Object3D, cameraFromModel: Float32Array) {
+    const m = new THREE.Matrix4().fromArray(cameraFromModel);
+    m.decompose(o.position, o.quaternion, o.scale);
+    o.visible = true;
+  }
+
+  setBefore(cameraFromModel: Float32Array | null) {
+    if (!this.before) return;
+    if (cameraFromModel) View.place(this.before, cameraFromModel);
+    else this.before.visible = false;
+  }
+
+  setAfter(cameraFromModel: Float32Array | null) {
+    if (!this.after) return;
+    if (cameraFromModel) View.place(this.after, cameraFromModel);
+    else this.after.visible = false;
+  }
+
+  /** Shows the gizmo on the registered model; `onChange` gets the new camera_from_model. */
+  setGizmo(on: boolean, onChange: (cameraFromModel: Float32Array) => void) {
+    this.onGizmo = onChange;
+    if (on && this.after) {
+      this.after.visible = true;
+      this.gizmo.attach(this.after);
+    } else this.gizmo.detach();
+  }
+}
