@@ -92,6 +92,9 @@ test("BPNet returns a valid pose on the LM-O object", async () => {
   if (trained) {
     const a = add(o.mesh.vertices, r.cameraFromModel, o.gtPose);
     console.log(`BPNet + ICP on LM-O object 5: ADD ${a.toFixed(1)} mm (0.1d = ${(0.1 * o.diameter).toFixed(1)})`);
+    // The shipped weights register this object natively (crate/weights/MODEL_CARD.md): the
+    // package must too, with the same preparation (the weights' own input sizes).
+    assert.ok(a < 0.1 * o.diameter, `the trained weights through the package: ADD ${a} ≥ 0.1 d`);
   }
 });
 

@@ -317,6 +317,15 @@ pub struct BenchNetArgs {
     /// Override the preset's DGCNN edge channels, e.g. 32,32,32,64.
     #[arg(long, value_delimiter = ',')]
     edge: Option<Vec<usize>>,
+    /// First-layer edge features: xyz (the preset's) | invariant (the shipped weights').
+    #[arg(long, default_value = "xyz")]
+    edge_features: String,
+    /// Sinkhorn iterations (the preset's 50; the shipped weights use 10 in the log domain).
+    #[arg(long)]
+    sinkhorn_iters: Option<usize>,
+    /// Absorb every N Sinkhorn iterations (the preset's 10; 1 = log domain).
+    #[arg(long)]
+    sinkhorn_absorb: Option<usize>,
     #[arg(long)]
     json: bool,
 }
@@ -361,6 +370,17 @@ pub fn bench_net(args: &BenchNetArgs) -> Result<bool, String> {
             .try_into()
             .map_err(|_| "--edge takes four channel counts".to_owned())?;
         config.size = realreg::net::NetSize::Custom;
+    }
+    config.edge_features = match args.edge_features.as_str() {
+        "xyz" => EdgeFeatures::Xyz,
+        "invariant" => EdgeFeatures::Invariant,
+        e => return Err(format!("--edge-features {e:?}: expected xyz or invariant")),
+    };
+    if let Some(i) = args.sinkhorn_iters {
+        config.sinkhorn.iterations = i.max(1);
+    }
+    if let Some(a) = args.sinkhorn_absorb {
+        config.sinkhorn.absorb_every = a.max(1);
     }
     let start = Instant::now();
     let b = bench_forward(&config, args.source, args.target, args.repeat, &mut || {
