@@ -173,7 +173,12 @@ pub fn run(cfg: &RunConfig, progress: &mut dyn FnMut(&Value)) -> Result<Option<V
     // Pairs are made on a second thread while the step runs (the step barely uses a second
     // core at these sizes); each batch is a function of (seed, iteration) only, so a resumed
     // run draws the batches the straight run would have drawn, whatever the timing.
-    let batches = prefetch(data, cfg.seed, cfg.optim.batch, trainer.iteration..cfg.iterations);
+    let batches = prefetch(
+        data,
+        cfg.seed,
+        cfg.optim.batch,
+        trainer.iteration..cfg.iterations,
+    );
     let start = Instant::now();
     let (mut window_loss, mut window_n, mut window_t) = (0.0f64, 0usize, Instant::now());
     let mut data_s = 0.0f64;
