@@ -134,6 +134,13 @@ try {
   check(refined.status.endsWith("done"), `refine from the shown pose: ${refined.status}`);
   await page.screenshot({ path: path.join(out, "labelling.png") });
 
+  // Fine-tuning on the loaded mesh (2 iterations), then the registration it triggers.
+  await page.fill("#ft-iters", "2");
+  await page.selectOption('[data-testid="method"]', "bpnet+icp");
+  await page.click("#finetune");
+  const ft = await waitStatus(/(done|error|cancelled)$/);
+  check(ft.endsWith("done"), `fine-tune 2 iterations, then register: ${ft} ${await text("error-message")}`);
+
   const foreign = requests.filter((u) => !u.startsWith(`http://127.0.0.1:${port}/`) && !u.startsWith("blob:") && !u.startsWith("data:"));
   check(foreign.length === 0, `no request leaves 127.0.0.1 (${requests.length} requests; foreign: ${foreign.join(", ") || "none"})`);
   writeFileSync(path.join(out, "results.json"), JSON.stringify({ results, requests: requests.length }, null, 1));
