@@ -217,43 +217,19 @@ function drawOverlay() {
   }
 }
 
-async function runRegistration(kind: "run" | "refine") {
+/** Runs one job at a time (a second is refused with a message), with the cancel button
+ * wired to its signal; errors and cancellation end in the status line. */
+async function job(body: (signal: AbortSignal) => Promise<void>) {
   if (state.running) {
-    $("error-message").textContent = "a registration is running: wait for it or cancel it first";
+    $("error-message").textContent = "a job is running: wait for it or cancel it first";
     return;
   }
   clearErrors();
   const controller = new AbortController();
   state.running = controller;
   ($("cancel") as HTMLButtonElement).disabled = false;
-  const progress = $("progress") as HTMLProgressElement;
-  progress.value = 0;
   try {
-    const mesh = modelMesh();
-    const scene = scenePoints();
-    const w = await ensureWorker();
-    const value = kind === "refine" ? "icp" : ($("method") as HTMLSelectElement).value;
-    setStatus(`running ${value}`);
-    const onProgress = (e: { stage: string; step: number; steps: number }) => {
-      progress.value = e.step / Math.max(e.steps, 1);
-      setStatus(`running ${value}: ${e.stage}`);
-    };
-    const t0 = performance.now();
-    let r;
-    if (value === "icp") {
-      const init = state.pose ?? null;
-      if (!init) throw new Error("ICP refines the shown pose: run a global method or move the model with the gizmo first");
-      state.view?.setBefore(init);
-      r = await w.refinePose(copyMesh(mesh), scene.slice(), { initCameraFromModel: init, signal: controller.signal, onProgress });
-    } else {
-      const o = methodOptions(value);
-      state.view?.setBefore(null);
-      r = await w.register(copyMesh(mesh), scene.slice(), { method: o.method as "bpnet", refine: o.refine, signal: controller.signal, onProgress });
-    }
-    progress.value = 1;
-    showResult(r as never);
-    (window as unknown as { __lastRunMs: number }).__lastRunMs = performance.now() - t0;
-    setStatus(`${value}: done`);
+    await body(controller.signal);
   } catch (e) {
     const err = e as { name?: string; code?: string };
     if (err?.name === "AbortError" || err?.code === "ABORTED") setStatus("cancelled");
@@ -266,6 +242,39 @@ async function runRegistration(kind: "run" | "refine") {
     ($("cancel") as HTMLButtonElement).disabled = true;
   }
 }
+
+/** The registration itself, inside a `job`. */
+async function register(kind: "run" | "refine", signal: AbortSignal) {
+  const progress = $("progress") as HTMLProgressElement;
+  progress.value = 0;
+  const mesh = modelMesh();
+  const scene = scenePoints();
+  const w = await ensureWorker();
+  const value = kind === "refine" ? "icp" : ($("method") as HTMLSelectElement).value;
+  setStatus(`running ${value}`);
+  const onProgress = (e: { stage: string; step: number; steps: number }) => {
+    progress.value = e.step / Math.max(e.steps, 1);
+    setStatus(`running ${value}: ${e.stage}`);
+  };
+  const t0 = performance.now();
+  let r;
+  if (value === "icp") {
+    const init = state.pose ?? null;
+    if (!init) throw new Error("ICP refines the shown pose: run a global method or move the model with the gizmo first");
+    state.view?.setBefore(init);
+    r = await w.refinePose(copyMesh(mesh), scene.slice(), { initCameraFromModel: init, signal, onProgress });
+  } else {
+    const o = methodOptions(value);
+    state.view?.setBefore(null);
+    r = await w.register(copyMesh(mesh), scene.slice(), { method: o.method as "bpnet", refine: o.refine, signal, onProgress });
+  }
+  progress.value = 1;
+  showResult(r as never);
+  (window as unknown as { __lastRunMs: number }).__lastRunMs = performance.now() - t0;
+  setStatus(`${value}: done`);
+}
+
+const runRegistration = (kind: "run" | "refine") => job((signal) => register(kind, signal));
 
 async function loadSample(obj: number) {
   clearErrors();
@@ -396,57 +405,37 @@ function bindFiles() {
   });
 }
 
-async function fineTune() {
-  if (state.running) {
-    $("error-message").textContent = "a job is running: wait for it or cancel it first";
-    return;
-  }
-  clearErrors();
-  const controller = new AbortController();
-  state.running = controller;
-  ($("cancel") as HTMLButtonElement).disabled = false;
+/** Fine-tunes on the loaded mesh with a live loss chart, then registers again. */
+const fineTune = () => job(async (signal) => {
   const chart = $("loss-chart") as HTMLCanvasElement;
   const g = chart.getContext("2d")!;
   const losses: number[] = [];
   const iters = Math.max(1, Math.min(500, Number(($("ft-iters") as HTMLInputElement).value) || 20));
-  try {
-    const w = await ensureWorker();
-    setStatus(`fine-tuning: 0 / ${iters}`);
-    await w.trainer({
-      mesh: copyMesh(modelMesh()),
-      iters,
-      batch: 2,
-      signal: controller.signal,
-      onProgress: (e: { iteration: number; iters: number; loss: number }) => {
-        losses.push(e.loss);
-        setStatus(`fine-tuning: ${e.iteration} / ${e.iters}, loss ${e.loss.toFixed(3)}`);
-        g.clearRect(0, 0, chart.width, chart.height);
-        const hi = Math.max(...losses), lo = Math.min(...losses);
-        g.strokeStyle = "#d2691e";
-        g.beginPath();
-        losses.forEach((l, i) => {
-          const x = (i / Math.max(iters - 1, 1)) * (chart.width - 4) + 2;
-          const y = chart.height - 4 - ((l - lo) / Math.max(hi - lo, 1e-6)) * (chart.height - 8);
-          if (i) g.lineTo(x, y);
-          else g.moveTo(x, y);
-        });
-        g.stroke();
-      },
-    } as never);
-    state.running = null;
-    await runRegistration("run");
-  } catch (e) {
-    const err = e as { name?: string; code?: string };
-    if (err?.name === "AbortError" || err?.code === "ABORTED") setStatus("cancelled");
-    else {
-      $("error-message").textContent = describe(e);
-      setStatus("error");
-    }
-  } finally {
-    state.running = null;
-    ($("cancel") as HTMLButtonElement).disabled = true;
-  }
-}
+  const w = await ensureWorker();
+  setStatus(`fine-tuning: 0 / ${iters}`);
+  await w.trainer({
+    mesh: copyMesh(modelMesh()),
+    iters,
+    batch: 2,
+    signal,
+    onProgress: (e: { iteration: number; iters: number; loss: number }) => {
+      losses.push(e.loss);
+      setStatus(`fine-tuning: ${e.iteration} / ${e.iters}, loss ${e.loss.toFixed(3)}`);
+      g.clearRect(0, 0, chart.width, chart.height);
+      const hi = Math.max(...losses), lo = Math.min(...losses);
+      g.strokeStyle = "#d2691e";
+      g.beginPath();
+      losses.forEach((l, i) => {
+        const x = (i / Math.max(iters - 1, 1)) * (chart.width - 4) + 2;
+        const y = chart.height - 4 - ((l - lo) / Math.max(hi - lo, 1e-6)) * (chart.height - 8);
+        if (i) g.lineTo(x, y);
+        else g.moveTo(x, y);
+      });
+      g.stroke();
+    },
+  } as never);
+  await register("run", signal);
+});
 
 async function main() {
   const sel = $("object") as HTMLSelectElement;

@@ -139,6 +139,14 @@ mod tests {
     use crate::net::dgcnn::host_knn_graph;
     use glam::Quat;
 
+    fn max_abs_diff(a: &[f32], b: &[f32]) -> f32 {
+        assert_eq!(a.len(), b.len());
+        a.iter()
+            .zip(b)
+            .map(|(x, y)| (x - y).abs())
+            .fold(0.0f32, f32::max)
+    }
+
     fn blob(n: usize) -> Vec<Vec3> {
         (0..n)
             .map(|i| {
@@ -163,11 +171,7 @@ mod tests {
         // Same graph (distances are preserved; ties aside, the k-d tree agrees).
         let b = invariant_edge_features(&moved, &graph, k);
         assert_eq!(a.len(), 200 * k * CHANNELS);
-        let worst = a
-            .iter()
-            .zip(&b)
-            .map(|(x, y)| (x - y).abs())
-            .fold(0.0f32, f32::max);
+        let worst = max_abs_diff(&a, &b);
         assert!(worst < 1e-4, "largest change {worst}");
     }
 
@@ -179,11 +183,7 @@ mod tests {
         let a = invariant_edge_features(&pts, &graph, k);
         let scaled: Vec<Vec3> = pts.iter().map(|&p| p * 3.7).collect();
         let b = invariant_edge_features(&scaled, &graph, k);
-        let worst = a
-            .iter()
-            .zip(&b)
-            .map(|(x, y)| (x - y).abs())
-            .fold(0.0f32, f32::max);
+        let worst = max_abs_diff(&a, &b);
         assert!(worst < 1e-4, "largest change {worst}");
     }
 

@@ -152,16 +152,22 @@ fn load_net(args: &RegisterArgs) -> Result<Option<(crate::net::Bpnet, PathBuf)>,
     if args.method != Method::Bpnet {
         return Ok(None);
     }
-    let path = args
-        .weights
-        .clone()
-        .unwrap_or_else(crate::net::weights::default_path);
+    load_network(args.weights.as_deref(), args.selection).map(Some)
+}
+
+/// The network of `weights` (default: the bundled [`crate::net::weights::default_path`]) on
+/// the CPU device, with `selection` overriding the one stored in the file; and its path.
+pub fn load_network(
+    weights: Option<&Path>,
+    selection: Option<crate::net::Selection>,
+) -> Result<(crate::net::Bpnet, PathBuf), String> {
+    let path = weights.map_or_else(crate::net::weights::default_path, Path::to_path_buf);
     let (mut net, _) = crate::net::weights::load(&path, None, &crate::net::cpu())
         .map_err(|e| format!("{e} (weights {})", path.display()))?;
-    if let Some(s) = args.selection {
+    if let Some(s) = selection {
         net.config.selection = s;
     }
-    Ok(Some((net, path)))
+    Ok((net, path))
 }
 
 /// The ground truth of a BOP target: pose, diameter (models_info or computed), symmetry.

@@ -7,6 +7,7 @@ use clap::{Args, Subcommand};
 use realreg::eval::bop_eval::{BopEvalConfig, bop_csv, bop_table, eval_bop};
 use realreg::eval::pair_eval::{PairEval, eval_pairs, table_header, table_row};
 use realreg::net::Bpnet;
+use realreg::register::cli::load_network;
 use realreg::register::{Method, NetRef, Refine, RegisterOptions};
 use realreg::synth::{
     Corpus, ModelNetConfig, ModelNetGenerator, PairConfig, PairGenerator, RotationRange, Split,
@@ -59,6 +60,13 @@ impl MethodArgs {
             .transpose()
     }
 
+    fn selection(&self) -> Result<Option<realreg::net::Selection>, String> {
+        self.selection
+            .as_deref()
+            .map(crate::net_cmd::parse_selection)
+            .transpose()
+    }
+
     fn weights_path(&self) -> PathBuf {
         self.weights
             .clone()
@@ -70,12 +78,7 @@ impl MethodArgs {
             return Ok(None);
         }
         let path = self.weights_path();
-        let (mut net, _) = realreg::net::weights::load(&path, None, &realreg::net::cpu())
-            .map_err(|e| format!("{e} (weights {})", path.display()))?;
-        if let Some(s) = &self.selection {
-            net.config.selection = crate::net_cmd::parse_selection(s)?;
-        }
-        Ok(Some(net))
+        Ok(Some(load_network(Some(&path), self.selection()?)?.0))
     }
 
     fn label(&self) -> String {
@@ -138,12 +141,7 @@ fn bop(a: &EvalBopArgs) -> Result<bool, String> {
         method: a.m.method()?,
         refine: a.m.refine()?,
         weights: a.m.weights.clone(),
-        selection: a
-            .m
-            .selection
-            .as_deref()
-            .map(crate::net_cmd::parse_selection)
-            .transpose()?,
+        selection: a.m.selection()?,
         seed: a.m.seed,
         min_target_points: a.paper_filter.then_some(a.min_points),
         min_visib_fract: a.paper_filter.then_some(a.min_visib),

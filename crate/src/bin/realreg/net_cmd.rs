@@ -74,11 +74,7 @@ impl RecipeArgs {
             "running" => BnMode::Running,
             other => return Err(format!("--bn {other:?}: expected current or running")),
         };
-        net.edge_features = match self.edge.as_str() {
-            "xyz" => EdgeFeatures::Xyz,
-            "invariant" => EdgeFeatures::Invariant,
-            other => return Err(format!("--edge {other:?}: expected xyz or invariant")),
-        };
+        net.edge_features = parse_edge_features("--edge", &self.edge)?;
         net.selection = parse_selection(&self.selection)?;
         if !(self.match_weight.is_finite() && self.match_weight > 0.0) {
             return Err(format!(
@@ -271,6 +267,15 @@ pub fn bench_train(args: &BenchTrainArgs) -> Result<bool, String> {
     Ok(true)
 }
 
+/// `xyz | invariant` for the option `flag`.
+fn parse_edge_features(flag: &str, s: &str) -> Result<EdgeFeatures, String> {
+    match s {
+        "xyz" => Ok(EdgeFeatures::Xyz),
+        "invariant" => Ok(EdgeFeatures::Invariant),
+        other => Err(format!("{flag} {other:?}: expected xyz or invariant")),
+    }
+}
+
 /// `hard | ransac | weighted`.
 pub fn parse_selection(s: &str) -> Result<Selection, String> {
     match s {
@@ -371,11 +376,7 @@ pub fn bench_net(args: &BenchNetArgs) -> Result<bool, String> {
             .map_err(|_| "--edge takes four channel counts".to_owned())?;
         config.size = realreg::net::NetSize::Custom;
     }
-    config.edge_features = match args.edge_features.as_str() {
-        "xyz" => EdgeFeatures::Xyz,
-        "invariant" => EdgeFeatures::Invariant,
-        e => return Err(format!("--edge-features {e:?}: expected xyz or invariant")),
-    };
+    config.edge_features = parse_edge_features("--edge-features", &args.edge_features)?;
     if let Some(i) = args.sinkhorn_iters {
         config.sinkhorn.iterations = i.max(1);
     }
