@@ -12,7 +12,9 @@
 //! Methods ([`Method`]): `icp`, `icp-plane` (from [`RegisterOptions::init`], or from the
 //! centroid alignment — identity rotation, model centroid on target centroid — without one),
 //! `fgr`, `ransac` (FPFH with radius 5 voxels and 100 neighbours), `teaser` (FPFH mutual
-//! matches, noise bound = 1 voxel). Global methods ignore `init`. The learned methods
+//! matches, noise bound = 1 voxel), `ppf` (point-pair-feature voting with its defaults,
+//! [`crate::classical::ppf`]; its table is built per call here — keep a
+//! [`crate::classical::ppf::PpfModel`] to reuse one). Global methods ignore `init`. The learned methods
 //! (`bpnet`, `dcp`, `prnet`, `idam`) answer [`RegisterError::MethodUnavailable`] until they
 //! land; nothing falls back silently to another method.
 
@@ -34,6 +36,7 @@ pub use prepare::{Prepared, prepare};
 use crate::classical::fgr::FgrError;
 use crate::classical::fpfh::FpfhError;
 use crate::classical::icp::{IcpError, IcpOptions, icp};
+use crate::classical::ppf::PpfError;
 use crate::classical::ransac::RansacError;
 use crate::classical::teaser::TeaserError;
 use crate::cloud::PointCloud;
@@ -90,6 +93,8 @@ pub enum RegisterError {
     Ransac(#[from] RansacError),
     #[error(transparent)]
     Teaser(#[from] TeaserError),
+    #[error(transparent)]
+    Ppf(#[from] PpfError),
     /// The learned method failed (preparation, forward pass, or too few selected matches).
     #[error("{method}: {message}")]
     Net { method: Method, message: String },

@@ -1,5 +1,5 @@
 //! Classical registration: ICP (point-to-point, point-to-plane), FPFH features and
-//! correspondences, RANSAC, FGR, TEASER++, and coarse → fine chaining. Every method returns
+//! correspondences, RANSAC, FGR, TEASER++, point-pair-feature voting, and coarse → fine chaining. Every method returns
 //! [`crate::registration::RegistrationResult`].
 
 pub mod bench;
@@ -8,5 +8,6 @@ pub mod correspondence;
 pub mod fgr;
 pub mod fpfh;
 pub mod icp;
+pub mod ppf;
 pub mod ransac;
 pub mod teaser;

@@ -5,6 +5,7 @@ use crate::classical::correspondence::match_features;
 use crate::classical::fgr::{FgrOptions, fgr};
 use crate::classical::fpfh::{Features, compute_fpfh};
 use crate::classical::icp::{IcpOptions, IcpVariant, icp};
+use crate::classical::ppf::{PpfModel, PpfModelOptions, PpfOptions, ppf_register};
 use crate::classical::ransac::{RansacOptions, ransac_fpfh};
 use crate::classical::teaser::{TeaserOptions, teaser_register};
 use crate::knn::KdIndex;
@@ -91,6 +92,14 @@ pub(super) fn run(
                 s.gnc_converged,
                 s.gnc_iterations,
             ))
+        }
+        Method::Ppf => {
+            let table = PpfModel::build(&p.model, &PpfModelOptions::default())?;
+            let mut o = PpfOptions::default();
+            if let Some(n) = opts.iterations {
+                o.icp_iterations = n;
+            }
+            Ok(ppf_register(&table, &p.target, &o)?.result)
         }
         Method::Bpnet => Err(RegisterError::MethodUnavailable {
             method: Method::Bpnet,

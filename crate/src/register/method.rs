@@ -1,4 +1,4 @@
-//! Method names (`icp|icp-plane|fgr|ransac|teaser|bpnet|dcp|prnet|idam`) and the
+//! Method names (`icp|icp-plane|fgr|ransac|teaser|ppf|bpnet|dcp|prnet|idam`) and the
 //! refinement stage.
 
 use std::fmt;
@@ -18,6 +18,8 @@ pub enum Method {
     Ransac,
     /// TEASER++ on FPFH mutual matches (`teaser`).
     Teaser,
+    /// Point-pair-feature voting (Drost 2010, Vidal 2018) (`ppf`).
+    Ppf,
     /// The learned methods (later issue).
     Bpnet,
     Dcp,
@@ -27,24 +29,26 @@ pub enum Method {
 
 impl Method {
     /// Every method, in the order of [`Method::NAMES`].
-    pub const ALL: [Method; 9] = [
+    pub const ALL: [Method; 10] = [
         Self::Icp,
         Self::IcpPlane,
         Self::Fgr,
         Self::Ransac,
         Self::Teaser,
+        Self::Ppf,
         Self::Bpnet,
         Self::Dcp,
         Self::Prnet,
         Self::Idam,
     ];
     /// The accepted names.
-    pub const NAMES: [&'static str; 9] = [
+    pub const NAMES: [&'static str; 10] = [
         "icp",
         "icp-plane",
         "fgr",
         "ransac",
         "teaser",
+        "ppf",
         "bpnet",
         "dcp",
         "prnet",

@@ -55,7 +55,7 @@ pub fn prepare(
     let mut t = voxel_downsample(target, voxel_size).map_err(prep("target voxels"))?;
     let (model_normals, target_normals) = match opts.method {
         Method::IcpPlane => (false, true),
-        Method::Fgr | Method::Ransac | Method::Teaser => (true, true),
+        Method::Fgr | Method::Ransac | Method::Teaser | Method::Ppf => (true, true),
         _ => (false, false),
     };
     if target_normals && t.normals.is_none() {

@@ -29,7 +29,7 @@ fn method_names_parse_and_list_the_accepted_ones() {
     let e = "sift".parse::<Method>().unwrap_err().to_string();
     assert!(
         e.contains("\"sift\"")
-            && e.contains("icp, icp-plane, fgr, ransac, teaser, bpnet, dcp, prnet, idam"),
+            && e.contains("icp, icp-plane, fgr, ransac, teaser, ppf, bpnet, dcp, prnet, idam"),
         "{e}"
     );
     assert_eq!("icp".parse::<Refine>(), Ok(Refine::Icp));

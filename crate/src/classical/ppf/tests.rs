@@ -1,0 +1,179 @@
+//! PPF on synthetic views of an LM-O mesh (full-SO(3) poses, PCA normals, noise), on the
+//! real LM-O frame, and on its error paths.
+
+use glam::{Quat, Vec3};
+use rand::{Rng, SeedableRng};
+use rand_pcg::Pcg64Mcg;
+
+use super::*;
+use crate::io::bop::BopDataset;
+use crate::io::testdata::data_dir;
+use crate::prep::estimate_normals;
+use crate::render::sample_surface;
+
+fn lmo() -> BopDataset {
+    BopDataset::new(data_dir().join("bop_lmo_sample"))
+}
+
+/// Model samples of LM-O object `obj` (mm, outward normals), prepared as `register` does.
+fn model_cloud(obj: u32) -> PointCloud {
+    let mesh = lmo().load_model(obj).unwrap();
+    let s = sample_surface(&mesh, 20_000, 3);
+    let d = crate::eval::model_diameter(&voxel_downsample(&s, 5.0).unwrap().points);
+    voxel_downsample(&s, 0.03 * d).unwrap()
+}
+
+/// The camera-facing part of `model` under `pose`, with Gaussian noise of `sigma` and PCA
+/// normals toward the camera (what a depth camera gives, less self-occlusion).
+fn view(model: &PointCloud, pose: &RigidTransform, sigma: f32, rng: &mut Pcg64Mcg) -> PointCloud {
+    let moved = model.transformed(pose);
+    let normals = moved.normals.as_ref().unwrap();
+    let points: Vec<Vec3> = moved
+        .points
+        .iter()
+        .zip(normals)
+        .filter(|(p, n)| n.dot(**p) < -0.1 * p.length())
+        .map(|(&p, _)| {
+            let g = Vec3::new(
+                rng.random_range(-1.0..1.0),
+                rng.random_range(-1.0..1.0),
+                rng.random_range(-1.0..1.0),
+            );
+            p + g * sigma
+        })
+        .collect();
+    estimate_normals(&PointCloud::new(points), 30, Vec3::ZERO).unwrap()
+}
+
+fn random_rotation(rng: &mut Pcg64Mcg) -> Quat {
+    loop {
+        let v = Vec3::new(
+            rng.random_range(-1.0..1.0),
+            rng.random_range(-1.0..1.0),
+            rng.random_range(-1.0..1.0),
+        );
+        let w: f32 = rng.random_range(-1.0..1.0);
+        let q = Quat::from_xyzw(v.x, v.y, v.z, w);
+        if q.length() > 0.1 && q.length() <= 1.0 {
+            break q.normalize();
+        }
+    }
+}
+
+#[test]
+fn recovers_full_rotation_poses_of_a_partial_noisy_view() {
+    let model = model_cloud(8);
+    let t0 = std::time::Instant::now();
+    let table = PpfModel::build(&model, &PpfModelOptions::default()).unwrap();
+    eprintln!("table: {table:?} in {:?}", t0.elapsed());
+    let d = table.diameter;
+    let mut rng = Pcg64Mcg::seed_from_u64(5);
+    let mut ok = 0;
+    for trial in 0..4 {
+        let pose =
+            RigidTransform::from_quat(random_rotation(&mut rng), Vec3::new(20.0, -10.0, 3.0 * d));
+        let scene = view(&model, &pose, 0.005 * d, &mut rng);
+        let t0 = std::time::Instant::now();
+        let out = ppf_register(&table, &scene, &PpfOptions::default()).unwrap();
+        let (dr, dt) = out.result.target_from_source.difference(&pose);
+        eprintln!(
+            "trial {trial}: {} scene points, rot {dr:.2}° t {dt:.2} mm (d {d:.0}), score {:.3}, \
+             {} hypotheses / {} clusters, {:?}",
+            scene.len(),
+            out.score,
+            out.hypotheses,
+            out.clusters,
+            t0.elapsed()
+        );
+        if dr < 2.0 && dt < 0.01 * d {
+            ok += 1;
+        }
+    }
+    // Measured: 0.16–0.34° and ≤ 0.6 mm in all four; a wrong pose is off by tens of
+    // degrees. Allow one miss in four.
+    assert!(ok >= 3, "{ok}/4 recovered");
+}
+
+#[test]
+fn registers_the_real_lmo_can_within_add_tenth_diameter() {
+    use crate::register::{Method, RegisterOptions, register};
+    let dataset = lmo();
+    let mesh = dataset.load_model(5).unwrap();
+    let target = crate::register::bop::load_bop_target(&dataset, 2, 3, 5, &mesh).unwrap();
+    let model = sample_surface(&mesh, 20_000, 0);
+    let opts = RegisterOptions {
+        method: Method::Ppf,
+        ..Default::default()
+    };
+    let r = register(&model, &target.cloud, &opts).unwrap();
+    let diameter = crate::eval::model_diameter(&voxel_downsample(&model, 2.0).unwrap().points);
+    let add = crate::eval::add(
+        &model.points,
+        &r.result.target_from_source,
+        &target.camera_from_model,
+    );
+    let (dr, dt) = r
+        .result
+        .target_from_source
+        .difference(&target.camera_from_model);
+    eprintln!("LM-O obj 5: rot {dr:.2}° t {dt:.2} mm, ADD {add:.2} mm (d {diameter:.0})");
+    assert!(add < 0.1 * diameter, "ADD {add} ≥ 0.1 × {diameter}");
+}
+
+#[test]
+fn bad_inputs_give_typed_errors() {
+    let cube: Vec<Vec3> = (0..64)
+        .map(|i| Vec3::new((i % 4) as f32, ((i / 4) % 4) as f32, (i / 16) as f32))
+        .collect();
+    let normals = vec![Vec3::Z; cube.len()];
+    let model = PointCloud::with_normals(cube.clone(), normals.clone());
+    assert_eq!(
+        PpfModel::build(&PointCloud::new(cube.clone()), &PpfModelOptions::default()).unwrap_err(),
+        PpfError::NoNormals("model")
+    );
+    let two = PointCloud::with_normals(cube[..2].to_vec(), normals[..2].to_vec());
+    assert!(matches!(
+        PpfModel::build(&two, &PpfModelOptions::default()),
+        Err(PpfError::TooFewPoints { count: 2, .. })
+    ));
+    let mut nan = model.clone();
+    nan.points[3].x = f32::NAN;
+    assert!(PpfModel::build(&nan, &PpfModelOptions::default()).is_err());
+    let bad = PpfModelOptions {
+        sampling: 0.0,
+        ..Default::default()
+    };
+    assert!(matches!(
+        PpfModel::build(&model, &bad),
+        Err(PpfError::BadOption {
+            name: "sampling",
+            ..
+        })
+    ));
+    let same = PointCloud::with_normals(vec![Vec3::ONE; 10], vec![Vec3::Z; 10]);
+    assert!(matches!(
+        PpfModel::build(&same, &PpfModelOptions::default()),
+        Err(PpfError::Degenerate(_))
+    ));
+    let table = PpfModel::build(&model, &PpfModelOptions::default()).unwrap();
+    assert_eq!(
+        ppf_register(
+            &table,
+            &PointCloud::new(cube.clone()),
+            &PpfOptions::default()
+        )
+        .unwrap_err(),
+        PpfError::NoNormals("scene")
+    );
+    let stride0 = PpfOptions {
+        reference_stride: 0,
+        ..Default::default()
+    };
+    assert!(ppf_register(&table, &model, &stride0).is_err());
+    // A scene 1000× larger than the model (m vs mm): no pair fits, a clear error.
+    let huge = PointCloud::with_normals(cube.iter().map(|p| *p * 1000.0).collect(), normals);
+    assert_eq!(
+        ppf_register(&table, &huge, &PpfOptions::default()).unwrap_err(),
+        PpfError::NoVotes
+    );
+}
