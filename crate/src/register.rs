@@ -13,8 +13,8 @@
 //! centroid alignment — identity rotation, model centroid on target centroid — without one),
 //! `fgr`, `ransac` (FPFH with radius 5 voxels and 100 neighbours), `teaser` (FPFH mutual
 //! matches, noise bound = 1 voxel), `ppf` (point-pair-feature voting with its defaults,
-//! [`crate::classical::ppf`]; its table is built per call here — keep a
-//! [`crate::classical::ppf::PpfModel`] to reuse one). Global methods ignore `init`. The learned methods
+//! [`crate::classical::ppf`]; the model's table is built on its first registration and
+//! reused while the same prepared model comes back, [`crate::classical::ppf::cached_model`]). Global methods ignore `init`. The learned methods
 //! (`bpnet`, `dcp`, `prnet`, `idam`) answer [`RegisterError::MethodUnavailable`] until they
 //! land; nothing falls back silently to another method.
 

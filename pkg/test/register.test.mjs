@@ -69,6 +69,20 @@ test("the global classical methods run on the real frame (accuracy as it comes)"
   }
 });
 
+test("PPF registers the LM-O object within ADD-0.1d; its model table is reused", async () => {
+  const t0 = performance.now();
+  const r = await reg.register(o.mesh, o.points, { method: "ppf", refine: "none" });
+  const first = performance.now() - t0;
+  const t1 = performance.now();
+  const again = await reg.register(o.mesh, o.points, { method: "ppf", refine: "none" });
+  const second = performance.now() - t1;
+  const a = add(o.mesh.vertices, r.cameraFromModel, o.gtPose);
+  console.log(`PPF on LM-O object 5: ADD ${a.toFixed(1)} mm; ${first.toFixed(0)} ms, then ${second.toFixed(0)} ms with the cached table`);
+  assert.equal(r.method, "ppf");
+  assert.ok(a < 0.1 * o.diameter, `ADD ${a} ≥ 0.1 d`);
+  assert.deepEqual(Array.from(again.cameraFromModel), Array.from(r.cameraFromModel), "deterministic");
+});
+
 test("BPNet returns a valid pose on the LM-O object", async () => {
   const events = [];
   let r;

@@ -23,6 +23,8 @@
 mod eval_cmd;
 #[path = "realreg/net_cmd.rs"]
 mod net_cmd;
+#[path = "realreg/ppf_cmd.rs"]
+mod ppf_cmd;
 #[path = "realreg/progress.rs"]
 mod progress;
 #[path = "realreg/register_cmd.rs"]
@@ -58,7 +60,8 @@ enum Command {
     Register(register_cmd::RegisterCliArgs),
     /// Train BPNet on rendered pairs (checkpoints, resume, log.jsonl in --out).
     Train(net_cmd::TrainArgs),
-    /// Benchmarks: `bench net` (forward time, FLOPs, parameters, peak memory), `bench train`.
+    /// Benchmarks: `bench net` (forward time, FLOPs, parameters, peak memory), `bench train`,
+    /// `bench ppf`.
     #[command(subcommand)]
     Bench(BenchCommand),
     /// Evaluation tables: `eval bop`, `eval render`, `eval modelnet`.
@@ -72,6 +75,8 @@ enum BenchCommand {
     Net(net_cmd::BenchNetArgs),
     /// Full training steps (forward, NLL, backward, Adam) on rendered pairs, by phase.
     Train(net_cmd::BenchTrainArgs),
+    /// PPF per object of a BOP image: model-table build and matching timed separately.
+    Ppf(ppf_cmd::BenchPpfArgs),
 }
 
 #[derive(Args)]
@@ -131,6 +136,7 @@ fn main() -> ExitCode {
         Command::Train(args) => net_cmd::train(&args),
         Command::Bench(BenchCommand::Net(args)) => net_cmd::bench_net(&args),
         Command::Bench(BenchCommand::Train(args)) => net_cmd::bench_train(&args),
+        Command::Bench(BenchCommand::Ppf(args)) => ppf_cmd::bench_ppf(&args),
         Command::Eval(cmd) => eval_cmd::eval(&cmd),
     };
     match result {

@@ -5,7 +5,7 @@ use crate::classical::correspondence::match_features;
 use crate::classical::fgr::{FgrOptions, fgr};
 use crate::classical::fpfh::{Features, compute_fpfh};
 use crate::classical::icp::{IcpOptions, IcpVariant, icp};
-use crate::classical::ppf::{PpfModel, PpfModelOptions, PpfOptions, ppf_register};
+use crate::classical::ppf::{PpfModelOptions, PpfOptions, cached_model, ppf_register};
 use crate::classical::ransac::{RansacOptions, ransac_fpfh};
 use crate::classical::teaser::{TeaserOptions, teaser_register};
 use crate::knn::KdIndex;
@@ -94,7 +94,7 @@ pub(super) fn run(
             ))
         }
         Method::Ppf => {
-            let table = PpfModel::build(&p.model, &PpfModelOptions::default())?;
+            let table = cached_model(&p.model, &PpfModelOptions::default())?;
             let mut o = PpfOptions::default();
             if let Some(n) = opts.iterations {
                 o.icp_iterations = n;

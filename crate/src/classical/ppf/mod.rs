@@ -24,13 +24,16 @@
 //! Lengths in the options are fractions of the model's diameter, so the defaults suit any
 //! object size (BOP's objects: 5–30 cm).
 
+mod cache;
 mod cluster;
 mod feature;
 mod model;
-#[cfg(test)]
+// Reads ../shared/data: native only.
+#[cfg(all(test, not(target_arch = "wasm32")))]
 mod tests;
 mod vote;
 
+pub use cache::{MAX_CACHED_PAIRS, cached_model};
 pub use feature::{LocalFrame, Quantizer, pair_feature};
 pub use model::PpfModel;
 
