@@ -6,6 +6,30 @@
 
 use glam::{Vec2, Vec3};
 
+/// Where the camera that saw an observation is, in the observation's frame: what tells
+/// the side of a model it can see (ICP refinement, PPF's re-scoring).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub enum Viewpoint {
+    /// The frame's origin: the observation is in the camera frame (depth back-projection).
+    #[default]
+    Origin,
+    /// Elsewhere, e.g. `−centre / scale` for a target centred and scaled by guideline 1.
+    At(Vec3),
+    /// No single camera (merged scans, ModelNet's partial crops): every model point counts.
+    Unknown,
+}
+
+impl Viewpoint {
+    /// The camera centre, when known.
+    pub fn eye(self) -> Option<Vec3> {
+        match self {
+            Self::Origin => Some(Vec3::ZERO),
+            Self::At(p) => Some(p),
+            Self::Unknown => None,
+        }
+    }
+}
+
 /// `K = [fx, 0, cx; 0, fy, cy; 0, 0, 1]` (focal lengths and principal point in pixels).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Intrinsics {

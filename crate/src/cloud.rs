@@ -63,6 +63,25 @@ impl PointCloud {
         }
     }
 
+    /// The points whose normals face a camera at `eye` (frame `c`) when this cloud is moved
+    /// by `c_from_self` (`n · (p − eye) < 0` there): the side of a model a depth camera can
+    /// see, less self-occlusion. A cloud without normals, or no `eye`, returns it whole.
+    pub fn facing_camera(&self, c_from_self: &RigidTransform, eye: Option<Vec3>) -> PointCloud {
+        let Some(eye) = eye else {
+            return self.clone();
+        };
+        let Some(normals) = self.normals.as_ref() else {
+            return self.clone();
+        };
+        let keep: Vec<usize> = (0..self.len())
+            .filter(|&i| {
+                let p = c_from_self.apply_point(self.points[i]);
+                c_from_self.apply_vector(normals[i]).dot(p - eye) < 0.0
+            })
+            .collect();
+        self.select(&keep)
+    }
+
     /// This cloud moved by `b_from_a` (points and normals), expressed in frame `b`.
     pub fn transformed(&self, b_from_a: &RigidTransform) -> PointCloud {
         PointCloud {

@@ -35,7 +35,7 @@ pub use prepare::{Prepared, prepare};
 
 use crate::classical::fgr::FgrError;
 use crate::classical::fpfh::FpfhError;
-use crate::classical::icp::{IcpError, IcpOptions, icp};
+use crate::classical::icp::{IcpError, IcpOptions};
 use crate::classical::ppf::PpfError;
 use crate::classical::ransac::RansacError;
 use crate::classical::teaser::TeaserError;
@@ -64,6 +64,9 @@ pub struct RegisterOptions {
     pub seed: u64,
     /// Start pose `target_from_source` (`camera_from_model`) of the ICP methods.
     pub init: Option<RigidTransform>,
+    /// Where the camera is in the target's frame. Default the origin (a camera-frame
+    /// observation); the refinement and PPF's re-scoring use the model's side facing it.
+    pub viewpoint: crate::camera::Viewpoint,
 }
 
 /// Why [`register`] failed.
@@ -124,6 +127,40 @@ impl Registered {
     }
 }
 
+/// Rounds of [`refine_icp`].
+pub const REFINE_ROUNDS: usize = 2;
+
+/// The refinement stage: point-to-point ICP at the ICP distance of the model's points that
+/// face the camera under the current pose ([`PointCloud::facing_camera`]; all points when
+/// the model has no normals or the viewpoint is unknown), re-selected after each of [`REFINE_ROUNDS`] rounds. ICP of
+/// the whole model onto the one side a camera sees drifts: from the exact pose of a
+/// noise-free view of the LM-O driller, whole-model ICP moves 3.4° / 11 mm away.
+pub fn refine_icp(
+    p: &Prepared,
+    start: &RigidTransform,
+    viewpoint: crate::camera::Viewpoint,
+) -> Result<RegistrationResult, RegisterError> {
+    let o = IcpOptions::new(p.icp_distance);
+    let index = crate::knn::KdIndex::build(&p.target.points).map_err(IcpError::from)?;
+    let mut pose = *start;
+    let mut last = None;
+    let mut iterations = 0;
+    for _ in 0..REFINE_ROUNDS {
+        let facing = p.model.facing_camera(&pose, viewpoint.eye());
+        let source = if facing.len() >= 3 { &facing } else { &p.model };
+        let r = crate::classical::icp::icp_with_index(source, &p.target, &index, &pose, &o)?;
+        iterations += r.iterations;
+        pose = r.target_from_source;
+        last = Some(r);
+    }
+    let mut r = last.ok_or(RegisterError::Empty {
+        what: "model",
+        when: " for refinement",
+    })?;
+    r.iterations = iterations;
+    Ok(r)
+}
+
 /// Registers `model` (model frame) to `target` (camera frame): see the module docs.
 pub fn register(
     model: &PointCloud,
@@ -180,8 +217,7 @@ pub fn register_with(
     let refined = match opts.refine {
         None => None,
         Some(Refine::Icp) => {
-            let o = IcpOptions::new(p.icp_distance);
-            let mut r = icp(&p.model, &p.target, &result.target_from_source, &o)?;
+            let mut r = refine_icp(&p, &result.target_from_source, opts.viewpoint)?;
             r.time_ms = clock() - t2;
             Some(r)
         }

@@ -496,6 +496,7 @@ impl WasmRegistrar {
             iterations: o.iterations,
             seed: o.seed.unwrap_or(0),
             init,
+            viewpoint: Default::default(),
         };
         let job = job::Job::new(
             self.engine.clone(),

@@ -173,6 +173,7 @@ pub fn eval_bop(
             repeat: 1,
             weights: cfg.weights.clone(),
             selection: cfg.selection,
+            viewpoint: None,
         };
         let inst = match run(&args, &mut clock) {
             Ok(v) => {

@@ -61,7 +61,11 @@ pub fn eval_pairs(
     let mut results = Vec::with_capacity(pairs.len());
     for (i, p) in pairs.iter().enumerate() {
         let t0 = clock();
-        let r = register_with(&p.source, &p.target, opts, net, &mut clock);
+        let o = RegisterOptions {
+            viewpoint: p.viewpoint,
+            ..*opts
+        };
+        let r = register_with(&p.source, &p.target, &o, net, &mut clock);
         let time_ms = clock() - t0;
         results.push(match r {
             Ok(r) => {

@@ -62,6 +62,33 @@ pub struct RegisterArgs {
     pub weights: Option<PathBuf>,
     /// Overrides the selection stored in the weights (`hard`, `ransac`, `weighted`).
     pub selection: Option<crate::net::Selection>,
+    /// Where the camera is in the target's frame; `None`: the origin for depth and BOP
+    /// targets (back-projected in the camera frame), unknown for cloud files.
+    pub viewpoint: Option<crate::camera::Viewpoint>,
+}
+
+/// Parses `--viewpoint`: `origin`, `unknown`, or `X,Y,Z` (the target's unit).
+pub fn parse_viewpoint(s: &str) -> Result<crate::camera::Viewpoint, String> {
+    use crate::camera::Viewpoint;
+    match s.trim().to_ascii_lowercase().as_str() {
+        "origin" => Ok(Viewpoint::Origin),
+        "unknown" => Ok(Viewpoint::Unknown),
+        other => {
+            let v: Vec<f32> = other
+                .split(',')
+                .map(|x| x.trim().parse::<f32>())
+                .collect::<Result<_, _>>()
+                .map_err(|_| format!("--viewpoint {s:?}: expected origin, unknown or X,Y,Z"))?;
+            match v[..] {
+                [x, y, z] if v.iter().all(|c| c.is_finite()) => {
+                    Ok(Viewpoint::At(glam::Vec3::new(x, y, z)))
+                }
+                _ => Err(format!(
+                    "--viewpoint {s:?}: expected origin, unknown or X,Y,Z"
+                )),
+            }
+        }
+    }
 }
 
 /// Loads, registers and reports. `clock` returns milliseconds (natively from `Instant`).
@@ -83,6 +110,10 @@ pub fn run(args: &RegisterArgs, clock: &mut dyn FnMut() -> f64) -> Result<Value,
         iterations: args.iters,
         seed: args.seed,
         init,
+        viewpoint: args.viewpoint.unwrap_or(match args.target {
+            TargetSource::Cloud(_) => crate::camera::Viewpoint::Unknown,
+            _ => crate::camera::Viewpoint::Origin,
+        }),
     };
     let net = load_net(args)?;
     // The network's own preparation (its weights say what it was trained on).

@@ -95,7 +95,10 @@ pub(super) fn run(
         }
         Method::Ppf => {
             let table = cached_model(&p.model, &PpfModelOptions::default())?;
-            let mut o = PpfOptions::default();
+            let mut o = PpfOptions {
+                eye: opts.viewpoint.eye(),
+                ..PpfOptions::default()
+            };
             if let Some(n) = opts.iterations {
                 o.icp_iterations = n;
             }

@@ -178,6 +178,7 @@ fn cli_run_reports_bop_names_and_gt_errors() {
         seed: 0,
         repeat: 2,
         weights: None,
+        viewpoint: None,
         selection: None,
     };
     let mut t = 0.0;

@@ -97,6 +97,7 @@ mod tests {
             source_voxels: n,
             target_voxels: m,
             voxel_size: 0.0,
+            viewpoint: crate::camera::Viewpoint::Unknown,
             depth: None,
         }
     }

@@ -186,6 +186,7 @@ fn pair_of(
         camera_from_model: pose,
         source_voxels: before,
         voxel_size: 0.0,
+        viewpoint: crate::camera::Viewpoint::Unknown,
         depth: None,
     })
 }

@@ -273,6 +273,7 @@ impl<S: MeshProvider> PairGenerator<S> {
             source_voxels: fixed.source_voxels,
             target_voxels: fixed.target_voxels,
             voxel_size: fixed.voxel_size,
+            viewpoint: crate::camera::Viewpoint::At(prep.target().apply_point(glam::Vec3::ZERO)),
             depth: cfg.keep_depth.then_some(view.depth),
         })
     }

@@ -31,6 +31,8 @@ pub struct TrainingPair {
     pub target_voxels: usize,
     /// The voxel size used (normalised units; 0 when not voxelised).
     pub voxel_size: f32,
+    /// Where the camera is in the target's (normalised) frame; unknown for ModelNet's crops.
+    pub viewpoint: crate::camera::Viewpoint,
     /// The rendered depth map, when the generator keeps it (`PairConfig::keep_depth`).
     pub depth: Option<DepthMap>,
 }

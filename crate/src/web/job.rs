@@ -289,9 +289,9 @@ impl Job {
         let coarse = self.coarse.as_ref().ok_or_else(order)?;
         match self.opts.refine {
             Some(Refine::Icp) | None => {
-                let o = IcpOptions::new(p.icp_distance);
-                let r = icp(&p.model, &p.target, &coarse.target_from_source, &o)
-                    .map_err(|e| register_error(e.into()))?;
+                let r =
+                    crate::register::refine_icp(p, &coarse.target_from_source, self.opts.viewpoint)
+                        .map_err(register_error)?;
                 self.refined = Some(r);
             }
         }

@@ -58,6 +58,11 @@ pub struct RegisterCliArgs {
     /// Refinement after the method: icp.
     #[arg(long)]
     refine: Option<String>,
+    /// Where the camera is in the target's frame: origin | unknown | X,Y,Z (default: origin
+    /// for depth and BOP targets, unknown for cloud files). The refinement fits the model's
+    /// side that faces it.
+    #[arg(long)]
+    viewpoint: Option<String>,
     /// Voxel size (model units; default 0.03 × model diameter).
     #[arg(long)]
     voxel: Option<f32>,
@@ -114,6 +119,11 @@ pub fn register(args: &RegisterCliArgs) -> Result<bool, String> {
             .selection
             .as_deref()
             .map(crate::net_cmd::parse_selection)
+            .transpose()?,
+        viewpoint: args
+            .viewpoint
+            .as_deref()
+            .map(realreg::register::cli::parse_viewpoint)
             .transpose()?,
     };
     let start = Instant::now();

@@ -113,6 +113,9 @@ pub struct PpfOptions {
     pub icp_iterations: usize,
     /// Inlier distance of the re-scoring. Default 0.03.
     pub score_distance: f32,
+    /// The camera centre in the scene's frame (default the origin: a camera-frame scene);
+    /// `None`: every model point counts as visible in the refinement and the re-scoring.
+    pub eye: Option<Vec3>,
 }
 
 impl Default for PpfOptions {
@@ -125,6 +128,7 @@ impl Default for PpfOptions {
             icp_distance: 0.1,
             icp_iterations: 30,
             score_distance: 0.03,
+            eye: Some(Vec3::ZERO),
         }
     }
 }
@@ -196,7 +200,7 @@ pub fn ppf_register(
     let mut best: Option<(f32, RigidTransform)> = None;
     for c in clusters.iter().take(opts.candidates.max(1)) {
         let pose = refine(model, scene, &scene_index, &c.pose, opts);
-        let s = view_score(model, scene, &scene_index, &pose, eps);
+        let s = view_score(model, scene, &scene_index, &pose, eps, opts.eye);
         if best.is_none_or(|(b, _)| s > b) {
             best = Some((s, pose));
         }
@@ -231,7 +235,7 @@ fn refine(
         return pose;
     }
     for distance in [opts.icp_distance, opts.score_distance] {
-        let facing = camera_facing(&model.dense, &pose);
+        let facing = model.dense.facing_camera(&pose, opts.eye);
         if facing.len() < 3 {
             break;
         }
@@ -245,21 +249,6 @@ fn refine(
         }
     }
     pose
-}
-
-/// The points of `model` whose normals face a camera at the origin under
-/// `camera_from_model`.
-pub fn camera_facing(model: &PointCloud, camera_from_model: &RigidTransform) -> PointCloud {
-    let Some(normals) = model.normals.as_ref() else {
-        return model.clone();
-    };
-    let keep: Vec<usize> = (0..model.len())
-        .filter(|&i| {
-            let p = camera_from_model.apply_point(model.points[i]);
-            camera_from_model.apply_vector(normals[i]).dot(p) < 0.0
-        })
-        .collect();
-    model.select(&keep)
 }
 
 fn validate(o: &PpfOptions) -> Result<(), PpfError> {
@@ -282,15 +271,16 @@ fn validate(o: &PpfOptions) -> Result<(), PpfError> {
     Ok(())
 }
 
-/// Vidal-style view-dependent score of `scene_from_model`: (camera-facing model points
-/// with an observed point within `eps`) / (camera-facing model points), times (observed
-/// points within `eps` of the model) / (observed points). The camera is at the origin.
+/// Vidal-style view-dependent score of `scene_from_model`: (model points facing a camera
+/// at `eye` with an observed point within `eps`) / (those points), times (observed
+/// points within `eps` of the model) / (observed points).
 pub fn view_score(
     model: &PpfModel,
     scene: &PointCloud,
     scene_index: &KdIndex,
     scene_from_model: &RigidTransform,
     eps: f32,
+    eye: Option<Vec3>,
 ) -> f32 {
     let eps_sq = eps * eps;
     let Some(normals) = model.dense.normals.as_ref() else {
@@ -299,7 +289,7 @@ pub fn view_score(
     let (mut visible, mut matched) = (0usize, 0usize);
     for (&p, &n) in model.dense.points.iter().zip(normals) {
         let pc = scene_from_model.apply_point(p);
-        if scene_from_model.apply_vector(n).dot(pc) >= 0.0 {
+        if eye.is_some_and(|e| scene_from_model.apply_vector(n).dot(pc - e) >= 0.0) {
             continue;
         }
         visible += 1;

@@ -32,9 +32,16 @@ pub fn vote(model: &PpfModel, scene: &PointCloud, stride: usize) -> Vec<Hypothes
     let mut keys = Vec::with_capacity(16);
     let mut out = Vec::new();
     let radius = model.diameter;
+    // φ = θ_s − θ_m lies in (−2π, 2π): one wrap brings φ + π into [0, 2π).
+    let per_rad = bins as f32 / std::f32::consts::TAU;
     let bin_of = |phi: f32| -> usize {
-        let u = (phi + std::f32::consts::PI).rem_euclid(std::f32::consts::TAU);
-        ((u / std::f32::consts::TAU * bins as f32) as usize).min(bins - 1)
+        let mut u = phi + std::f32::consts::PI;
+        if u < 0.0 {
+            u += std::f32::consts::TAU;
+        } else if u >= std::f32::consts::TAU {
+            u -= std::f32::consts::TAU;
+        }
+        ((u * per_rad) as usize).min(bins - 1)
     };
     for r in (0..scene.len()).step_by(stride.max(1)) {
         let (pr, nr) = (scene.points[r], normals[r]);
