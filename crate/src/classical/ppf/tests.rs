@@ -177,3 +177,33 @@ fn bad_inputs_give_typed_errors() {
         PpfError::NoVotes
     );
 }
+
+#[test]
+fn refinement_fits_the_camera_facing_side_and_whole_model_icp_drifts() {
+    use crate::camera::Viewpoint;
+    use crate::register::{Prepared, refine_icp};
+    let model = model_cloud(8);
+    let d = crate::eval::model_diameter(&model.points);
+    let mut rng = Pcg64Mcg::seed_from_u64(5);
+    let pose =
+        RigidTransform::from_quat(random_rotation(&mut rng), Vec3::new(20.0, -10.0, 3.0 * d));
+    let scene = view(&model, &pose, 0.0, &mut rng);
+    let p = Prepared {
+        model,
+        target: scene,
+        voxel_size: 0.03 * d,
+        icp_distance: 0.09 * d,
+    };
+    let facing = refine_icp(&p, &pose, Viewpoint::Origin).unwrap();
+    let whole = refine_icp(&p, &pose, Viewpoint::Unknown).unwrap();
+    let (fr, ft) = facing.target_from_source.difference(&pose);
+    let (wr, wt) = whole.target_from_source.difference(&pose);
+    eprintln!(
+        "from the exact pose: facing side {fr:.2}° {ft:.2} mm, whole model {wr:.2}° {wt:.2} mm"
+    );
+    assert!(fr < 0.5 && ft < 0.005 * d, "facing: {fr}° {ft}");
+    assert!(
+        wr > 1.0,
+        "whole-model ICP was expected to drift on a one-sided view: {wr}°"
+    );
+}
