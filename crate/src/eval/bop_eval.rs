@@ -50,6 +50,12 @@ pub struct BopInstance {
     pub diameter: f32,
     pub add_ok: bool,
     pub time_ms: f64,
+    /// BOP's VSD (τ = 0.05 … 0.5), MSSD (mm) and MSPD (px) ([`super::bop_errors`]), when
+    /// the dataset's models_info lists the object.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub bop: Option<super::bop_errors::BopErrors>,
+    /// Their recall over BOP 2019's thresholds (0 for a failed registration).
+    pub recall: super::bop_errors::InstanceRecall,
     /// A registration error (the instance counts as wrong).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub error: Option<String>,
@@ -74,6 +80,12 @@ pub struct BopEval {
     pub instances: Vec<BopInstance>,
     pub filters: FilterCounts,
     pub correct: usize,
+    /// BOP's Average Recall over the instances: VSD, MSSD, MSPD and their mean (the
+    /// leaderboard's AR).
+    pub ar_vsd: f32,
+    pub ar_mssd: f32,
+    pub ar_mspd: f32,
+    pub ar: f32,
     pub median_rot_err_deg: f32,
     pub median_time_ms: f64,
 }
@@ -151,6 +163,8 @@ pub fn eval_bop(
         }
     }
     filters.evaluated = todo.len();
+    // Without models_info.json there are no diameters and symmetries: no BOP errors.
+    let models_info = ds.models_info().unwrap_or_default();
     let start = std::time::Instant::now();
     let mut clock = || start.elapsed().as_secs_f64() * 1e3;
     let mut instances = Vec::with_capacity(todo.len());
@@ -193,6 +207,8 @@ pub fn eval_bop(
                     diameter: g["diameter"].as_f64().unwrap_or(f64::NAN) as f32,
                     add_ok: g["correct"].as_bool().unwrap_or(false),
                     time_ms: v["time_ms"].as_f64().unwrap_or(0.0),
+                    bop: None,
+                    recall: Default::default(),
                     error: None,
                 }
             }
@@ -209,9 +225,18 @@ pub fn eval_bop(
                 diameter: f32::NAN,
                 add_ok: false,
                 time_ms: 0.0,
+                bop: None,
+                recall: Default::default(),
                 error: Some(e),
             },
         };
+        let mut inst = inst;
+        if inst.error.is_none() {
+            if let Some((errors, recall)) = instance_bop_errors(&ds, &models_info, &inst)? {
+                inst.bop = Some(errors);
+                inst.recall = recall;
+            }
+        }
         instances.push(inst);
         progress(n + 1, todo.len());
     }
@@ -235,7 +260,20 @@ pub fn eval_bop(
             .display()
             .to_string()
     });
+    let mean = |f: &dyn Fn(&BopInstance) -> f32| {
+        instances.iter().map(f).sum::<f32>() / instances.len().max(1) as f32
+    };
+    let (ar_vsd, ar_mssd, ar_mspd, ar) = (
+        mean(&|i| i.recall.vsd),
+        mean(&|i| i.recall.mssd),
+        mean(&|i| i.recall.mspd),
+        mean(&|i| i.recall.ar),
+    );
     Ok(BopEval {
+        ar_vsd,
+        ar_mssd,
+        ar_mspd,
+        ar,
         method: cfg.method.name().to_string(),
         refine: cfg.refine.map(|r| r.to_string()),
         weights,
@@ -245,6 +283,50 @@ pub fn eval_bop(
         instances,
         filters,
     })
+}
+
+/// VSD, MSSD and MSPD of a registered instance (its pose from the JSON fields) and their
+/// recall.
+fn instance_bop_errors(
+    ds: &BopDataset,
+    models_info: &std::collections::BTreeMap<u32, crate::io::bop::ModelInfo>,
+    inst: &BopInstance,
+) -> Result<
+    Option<(
+        super::bop_errors::BopErrors,
+        super::bop_errors::InstanceRecall,
+    )>,
+    String,
+> {
+    let Some(info) = models_info.get(&inst.obj_id) else {
+        return Ok(None);
+    };
+    let r: Vec<f64> = inst.cam_r_m2c.iter().map(|&x| f64::from(x)).collect();
+    let t: Vec<f64> = inst.cam_t_m2c.iter().map(|&x| f64::from(x)).collect();
+    let est = crate::transform::RigidTransform::from_row_major(&r, &t, 1e-3).map_err(|e| {
+        format!(
+            "instance {}/{}/{}: {e}",
+            inst.scene_id, inst.im_id, inst.obj_id
+        )
+    })?;
+    let scene = ds.scene(inst.scene_id).map_err(|e| e.to_string())?;
+    let image = scene.image(inst.im_id).map_err(|e| e.to_string())?;
+    let Some(gt) = image.objects.iter().find(|o| o.obj_id == inst.obj_id) else {
+        return Ok(None);
+    };
+    let depth = scene.load_depth(inst.im_id).map_err(|e| e.to_string())?;
+    let mesh = ds.load_model(inst.obj_id).map_err(|e| e.to_string())?;
+    let errors = super::bop_errors::bop_errors(
+        &mesh,
+        info,
+        &est,
+        &gt.camera_from_model,
+        &depth,
+        image.depth_scale,
+        &image.camera,
+    );
+    let recall = errors.recall(info.diameter, depth.width);
+    Ok(Some((errors, recall)))
 }
 
 /// The BOP challenge result CSV (`scene_id,im_id,obj_id,score,R,t,time`; R row-major and t
@@ -274,13 +356,24 @@ pub fn bop_csv(eval: &BopEval) -> String {
 /// The per-instance table.
 pub fn bop_table(eval: &BopEval) -> String {
     let mut s = format!(
-        "{:>5} {:>5} {:>4} {:>9} {:>10} {:>10} {:>4} {:>4} {:>8}\n",
-        "scene", "im", "obj", "rot °", "trans", "ADD(-S)", "sym", "ok", "ms"
+        "{:>5} {:>5} {:>4} {:>9} {:>10} {:>10} {:>4} {:>4} {:>9} {:>8} {:>6} {:>8}\n",
+        "scene",
+        "im",
+        "obj",
+        "rot °",
+        "trans",
+        "ADD(-S)",
+        "sym",
+        "ok",
+        "MSSD",
+        "MSPD px",
+        "AR",
+        "ms"
     );
     for i in &eval.instances {
         match &i.error {
             None => s.push_str(&format!(
-                "{:>5} {:>5} {:>4} {:>9.1} {:>10.1} {:>10.1} {:>4} {:>4} {:>8.0}\n",
+                "{:>5} {:>5} {:>4} {:>9.1} {:>10.1} {:>10.1} {:>4} {:>4} {:>9.1} {:>8.1} {:>6.2} {:>8.0}\n",
                 i.scene_id,
                 i.im_id,
                 i.obj_id,
@@ -289,6 +382,9 @@ pub fn bop_table(eval: &BopEval) -> String {
                 i.add,
                 if i.symmetric { "S" } else { "" },
                 if i.add_ok { "✓" } else { "✗" },
+                i.bop.as_ref().map_or(f32::NAN, |b| b.mssd),
+                i.bop.as_ref().map_or(f32::NAN, |b| b.mspd),
+                i.recall.ar,
                 i.time_ms
             )),
             Some(e) => s.push_str(&format!(
@@ -297,6 +393,10 @@ pub fn bop_table(eval: &BopEval) -> String {
             )),
         }
     }
+    s.push_str(&format!(
+        "BOP AR {:.3} (VSD {:.3}, MSSD {:.3}, MSPD {:.3})\n",
+        eval.ar, eval.ar_vsd, eval.ar_mssd, eval.ar_mspd
+    ));
     s.push_str(&format!(
         "ADD(-S)-0.1d: {}/{}  method {}{}{}\n",
         eval.correct,
@@ -365,6 +465,18 @@ mod tests {
             );
         }
         assert_eq!(e.correct, e.instances.iter().filter(|i| i.add_ok).count());
+        // BOP errors for every instance (models_info lists all 8); a pose ADD calls
+        // correct is within MSSD's largest threshold, and the AR is the mean of the three.
+        for i in &e.instances {
+            let b = i.bop.as_ref().expect("BOP errors");
+            assert_eq!(b.vsd.len(), 10);
+            if i.add_ok && !i.symmetric {
+                assert!(b.mssd >= i.add && i.recall.mssd > 0.0, "object {}", i.obj_id);
+            }
+        }
+        let mean_ar = (e.ar_vsd + e.ar_mssd + e.ar_mspd) / 3.0;
+        assert!((e.ar - mean_ar).abs() < 1e-5 && (0.0..=1.0).contains(&e.ar));
+        assert!(bop_table(&e).contains("BOP AR"));
         let csv = bop_csv(&e);
         let lines: Vec<&str> = csv.lines().collect();
         assert_eq!(lines.len(), 9);

@@ -7,9 +7,11 @@
 //!   [`evaluate_pose`] bundling them;
 //! - [`pair_eval`]: a method on synthetic pairs with known poses (`realreg eval render |
 //!   modelnet`), the paper's accuracy curves;
+//! - [`bop_errors`]: the BOP challenge's VSD, MSSD, MSPD and Average Recall;
 //! - `bop_eval` (native): every annotated instance of a BOP directory (`realreg eval bop`).
 
 pub mod add;
+pub mod bop_errors;
 #[cfg(all(feature = "net", not(target_arch = "wasm32")))]
 pub mod bop_eval;
 pub mod metrics;
