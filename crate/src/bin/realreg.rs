@@ -23,6 +23,8 @@
 mod eval_cmd;
 #[path = "realreg/net_cmd.rs"]
 mod net_cmd;
+#[path = "realreg/plot_cmd.rs"]
+mod plot_cmd;
 #[path = "realreg/ppf_cmd.rs"]
 mod ppf_cmd;
 #[path = "realreg/progress.rs"]
@@ -64,6 +66,8 @@ enum Command {
     /// `bench ppf`.
     #[command(subcommand)]
     Bench(BenchCommand),
+    /// Draw a training log's loss and validation curves (PNG or SVG).
+    Plot(plot_cmd::PlotArgs),
     /// Evaluation tables: `eval bop`, `eval render`, `eval modelnet`.
     #[command(subcommand)]
     Eval(eval_cmd::EvalCommand),
@@ -138,6 +142,7 @@ fn main() -> ExitCode {
         Command::Bench(BenchCommand::Train(args)) => net_cmd::bench_train(&args),
         Command::Bench(BenchCommand::Ppf(args)) => ppf_cmd::bench_ppf(&args),
         Command::Eval(cmd) => eval_cmd::eval(&cmd),
+        Command::Plot(args) => plot_cmd::plot(&args),
     };
     match result {
         Ok(true) => ExitCode::SUCCESS,

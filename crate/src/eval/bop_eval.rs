@@ -471,7 +471,11 @@ mod tests {
             let b = i.bop.as_ref().expect("BOP errors");
             assert_eq!(b.vsd.len(), 10);
             if i.add_ok && !i.symmetric {
-                assert!(b.mssd >= i.add && i.recall.mssd > 0.0, "object {}", i.obj_id);
+                assert!(
+                    b.mssd >= i.add && i.recall.mssd > 0.0,
+                    "object {}",
+                    i.obj_id
+                );
             }
         }
         let mean_ar = (e.ar_vsd + e.ar_mssd + e.ar_mspd) / 3.0;
