@@ -8,9 +8,9 @@ Run it with bench/.venv/bin/python (bench/setup-peers); bench/ppf drives it:
                        [--scene-normals pca|opencv]
         prepares each object's clouds the realreg way (peers.py's functions; see below),
         writes them to DIR/objN.model.ply / DIR/objN.scene.ply (mm, with normals), runs
-        OpenCV on them and writes one JSON line per object to DIR/opencv.jsonl.
+        OpenCV and writes one JSON line per object to DIR/opencv.jsonl.
     ppf_peer.py table --root R --scene S --im I --out DIR --realreg EVAL.json
-                      [--realreg-bench BENCH.txt] [--pick residual|votes]
+                      [--realreg-bench BENCH.txt] [--pick votes|residual] [--json OUT]
         scores realreg's `eval bop --json` poses, OpenCV's poses and (where present) realreg
         `register` on DIR's clouds (DIR/objN.same.json) with ONE function and prints the
         Markdown table.
@@ -27,13 +27,25 @@ toward the camera (realreg's register/prepare.rs), or with --scene-normals openc
 cv2.ppf_match_3d.computeNormalsPC3d(30 neighbours, flipped toward the camera origin).
 
 OpenCV: PPF3DDetector(relativeSamplingStep=0.05, relativeDistanceStep=0.05, numAngles=30),
-trainModel(model Nx6 float32), match(scene, relativeSceneSampleStep=0.5 (every 2nd sampled
-scene point is a reference, realreg's reference stride 2), relativeSceneDistance=0.05), then
-as the OpenCV sample (samples/ppf_load_match.cpp) ICP(100 iterations, tolerance 0.005,
-rejection scale 2.5, 8 levels).registerModelToScene(model, scene, the top --top results by
-votes). The pose reported is the ICP'd result with the lowest residual (--pick residual, the
-default) or the most-voted one (--pick votes); both are kept in the JSON. cv2.setNumThreads(1)
-and OMP_NUM_THREADS=1; each call's CPU time is recorded to check.
+trainModel(voxel model, Nx6 float32), match(voxel scene, relativeSceneSampleStep=0.5 (every
+2nd sampled scene point is a reference, as realreg's reference stride 2),
+relativeSceneDistance=0.05): the clouds realreg's PPF gets. Then, as the OpenCV sample
+(samples/ppf_load_match.cpp), ICP(100 iterations, tolerance 0.005, rejection scale 2.5,
+8 levels).registerModelToScene(model, scene, the top --top results by votes), twice from the
+same results: on the dense clouds (the 50,000-point model sample with its face normals and
+every masked depth point with PCA normals; the main column) and on the voxel clouds (its own
+column: OpenCV's 8-level ICP runs out of points on them and diverges). The pose reported is the
+ICP'd most-voted result (--pick votes, OpenCV's order) or the one with the lowest ICP residual
+(--pick residual); the table gives the other's count too, and the most-voted result before ICP
+("voting alone"). cv2.setNumThreads(1) and OMP_NUM_THREADS=1; each call's CPU time is kept.
+
+Notes on OpenCV 4.x's detector (opencv_contrib modules/surface_matching): its "diameter" is the
+model's bounding-box diagonal (realreg: the largest point distance), the distance step is
+relativeSamplingStep x that diagonal (relativeDistanceStep is stored but unused), sampling is
+a grid of 1 / step cells along each axis of the cloud's own bounding box (the scene's too, so
+the scene cells follow the visible part's extent), and the pose clustering's thresholds
+default to relativeSamplingStep as an absolute distance and 360 / angle_step (in radians) as
+an angle, i.e. next to no clustering; setSearchParams is not in the Python bindings.
 
 Scoring (one function for every pose: peers.gt_errors): ADD, ADD-S for objects with
 symmetries in models_info.json, on the models_eval vertices, against 0.1 x the models_info

@@ -161,6 +161,68 @@ pub fn refine_icp(
     Ok(r)
 }
 
+/// [`Refine::IcpFlips`]: [`refine_icp`] from `start` and from `start` turned 180° about each
+/// principal axis of the model (through its centroid), the best by
+/// [`crate::registration::view_score`] at one voxel.
+pub fn refine_with_flips(
+    p: &Prepared,
+    start: &RigidTransform,
+    viewpoint: crate::camera::Viewpoint,
+) -> Result<RegistrationResult, RegisterError> {
+    let prep_err = |source| RegisterError::Prep {
+        what: "refinement index",
+        source,
+    };
+    let model_index = crate::knn::KdIndex::build(&p.model.points)
+        .map_err(|e| prep_err(crate::prep::PrepError::from(e)))?;
+    let target_index = crate::knn::KdIndex::build(&p.target.points)
+        .map_err(|e| prep_err(crate::prep::PrepError::from(e)))?;
+    let mut best: Option<(f32, RegistrationResult)> = None;
+    for flip in principal_flips(&p.model.points) {
+        let r = refine_icp(p, &(*start * flip), viewpoint)?;
+        let s = crate::registration::view_score(
+            &p.model,
+            &model_index,
+            &p.target,
+            &target_index,
+            &r.target_from_source,
+            p.voxel_size,
+            viewpoint.eye(),
+        );
+        if best.as_ref().is_none_or(|(b, _)| s > *b) {
+            best = Some((s, r));
+        }
+    }
+    best.map(|b| b.1).ok_or(RegisterError::Empty {
+        what: "model",
+        when: " for refinement",
+    })
+}
+
+/// The identity and the 180° turns about the three principal axes of `points` through their
+/// centroid (model-frame transforms).
+fn principal_flips(points: &[glam::Vec3]) -> Vec<RigidTransform> {
+    let mut out = vec![RigidTransform::IDENTITY];
+    let Some(c) = crate::cloud::centroid(points) else {
+        return out;
+    };
+    let mut cov = nalgebra::Matrix3::<f64>::zeros();
+    for p in points {
+        let d = (*p - c).as_dvec3();
+        let v = nalgebra::Vector3::new(d.x, d.y, d.z);
+        cov += v * v.transpose();
+    }
+    let eig = cov.symmetric_eigen();
+    for k in 0..3 {
+        let a = eig.eigenvectors.column(k);
+        let axis =
+            glam::Vec3::new(a[0] as f32, a[1] as f32, a[2] as f32).normalize_or(glam::Vec3::X);
+        let r = glam::Mat3::from_axis_angle(axis, std::f32::consts::PI);
+        out.push(RigidTransform::new(r, c - r * c));
+    }
+    out
+}
+
 /// Registers `model` (model frame) to `target` (camera frame): see the module docs.
 pub fn register(
     model: &PointCloud,
@@ -216,8 +278,13 @@ pub fn register_with(
     result.time_ms = t2 - t1;
     let refined = match opts.refine {
         None => None,
-        Some(Refine::Icp) => {
-            let mut r = refine_icp(&p, &result.target_from_source, opts.viewpoint)?;
+        Some(how) => {
+            let mut r = match how {
+                Refine::Icp => refine_icp(&p, &result.target_from_source, opts.viewpoint)?,
+                Refine::IcpFlips => {
+                    refine_with_flips(&p, &result.target_from_source, opts.viewpoint)?
+                }
+            };
             r.time_ms = clock() - t2;
             Some(r)
         }

@@ -72,6 +72,54 @@ pub fn inlier_stats(
     }
 }
 
+/// A view-dependent score of `scene_from_model` in [0, 1] (after Vidal et al. 2018's
+/// re-scoring): (model points facing a camera at `eye` with an observed point within `eps`)
+/// / (those points), times (observed points within `eps` of the model) / (observed points).
+/// Without normals or an `eye`, every model point counts as facing. `model_index` indexes
+/// `model.points` (model frame), `scene_index` `scene.points`.
+pub fn view_score(
+    model: &crate::cloud::PointCloud,
+    model_index: &KdIndex,
+    scene: &crate::cloud::PointCloud,
+    scene_index: &KdIndex,
+    scene_from_model: &RigidTransform,
+    eps: f32,
+    eye: Option<Vec3>,
+) -> f32 {
+    let eps_sq = eps * eps;
+    let (mut facing, mut matched) = (0usize, 0usize);
+    for (i, &p) in model.points.iter().enumerate() {
+        let pc = scene_from_model.apply_point(p);
+        let n = model.normals.as_ref().and_then(|n| n.get(i));
+        if let (Some(e), Some(&n)) = (eye, n) {
+            if scene_from_model.apply_vector(n).dot(pc - e) >= 0.0 {
+                continue;
+            }
+        }
+        facing += 1;
+        if scene_index
+            .nearest(pc)
+            .is_some_and(|nb| nb.distance_sq <= eps_sq)
+        {
+            matched += 1;
+        }
+    }
+    if facing == 0 || scene.is_empty() {
+        return 0.0;
+    }
+    let model_from_scene = scene_from_model.inverse();
+    let explained = scene
+        .points
+        .iter()
+        .filter(|&&s| {
+            model_index
+                .nearest(model_from_scene.apply_point(s))
+                .is_some_and(|nb| nb.distance_sq <= eps_sq)
+        })
+        .count();
+    (matched as f32 / facing as f32) * (explained as f32 / scene.len() as f32)
+}
+
 impl RegistrationResult {
     /// A result for `transform` with statistics from [`inlier_stats`].
     pub fn from_transform(

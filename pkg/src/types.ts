@@ -81,7 +81,7 @@ export interface RegisterOptions {
   /** Default `"bpnet"` (needs weights; bundled ones load by default). */
   method?: MethodName;
   /** `"icp"` (default for `register`) or `"none"`. */
-  refine?: "icp" | "none" | null;
+  refine?: "icp" | "icp-flips" | "none" | null;
   /** Start pose of the ICP methods (column-major 4×4). */
   initCameraFromModel?: Matrix4;
   /** Seed of randomised steps (surface sampling, subsampling, RANSAC, FGR). Default 0. */
@@ -127,7 +127,7 @@ export interface PoseResult {
 
 export interface RegistrationResult extends PoseResult {
   method: MethodName;
-  refine: "icp" | null;
+  refine: "icp" | "icp-flips" | null;
   backend: "cpu" | "webgpu";
   voxelSize: number;
   maxCorrespondenceDistance: number;

@@ -151,9 +151,9 @@ async function ensureWorker(): Promise<RegistrarWorker> {
   return state.worker;
 }
 
-function methodOptions(value: string): { method: string; refine: "icp" | "none" } {
+function methodOptions(value: string): { method: string; refine: "icp" | "icp-flips" | "none" } {
   const [method, refine] = value.split("+");
-  return { method, refine: refine === "icp" ? "icp" : "none" };
+  return { method, refine: refine === "icp" || refine === "icp-flips" ? refine : "none" };
 }
 
 function showResult(r: { cameraFromModel: Float32Array; rotation: number[]; translation: number[]; fitness: number; inliers: number; timingsMs: Record<string, number> }) {

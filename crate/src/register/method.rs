@@ -95,21 +95,31 @@ impl FromStr for Method {
     }
 }
 
-/// The refinement after a method: point-to-point ICP (`icp`).
+/// The refinement after a method.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum Refine {
+    /// Point-to-point ICP of the model's camera-facing side (`icp`).
     Icp,
+    /// The same from the method's pose and from that pose turned 180° about each of the
+    /// model's principal axes, the best by view score (`icp-flips`): near-symmetric objects
+    /// invite exactly these flips.
+    IcpFlips,
+}
+
+impl Refine {
+    pub const NAMES: [&'static str; 2] = ["icp", "icp-flips"];
 }
 
 impl FromStr for Refine {
     type Err = ParseMethodError;
     fn from_str(s: &str) -> Result<Self, Self::Err> {
-        match s.trim().to_ascii_lowercase().as_str() {
+        match s.trim().to_ascii_lowercase().replace('_', "-").as_str() {
             "icp" => Ok(Self::Icp),
+            "icp-flips" => Ok(Self::IcpFlips),
             _ => Err(ParseMethodError {
                 what: "refinement",
                 given: s.to_owned(),
-                accepted: &["icp"],
+                accepted: &Self::NAMES,
             }),
         }
     }
@@ -117,6 +127,9 @@ impl FromStr for Refine {
 
 impl fmt::Display for Refine {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str("icp")
+        f.write_str(match self {
+            Self::Icp => "icp",
+            Self::IcpFlips => "icp-flips",
+        })
     }
 }

@@ -33,6 +33,8 @@ fn method_names_parse_and_list_the_accepted_ones() {
         "{e}"
     );
     assert_eq!("icp".parse::<Refine>(), Ok(Refine::Icp));
+    assert_eq!("ICP_flips".parse::<Refine>(), Ok(Refine::IcpFlips));
+    assert_eq!(Refine::IcpFlips.to_string(), "icp-flips");
     assert!("fgr".parse::<Refine>().is_err());
 }
 

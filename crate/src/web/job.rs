@@ -287,14 +287,12 @@ impl Job {
     fn run_refine(&mut self) -> WebResult<()> {
         let p = self.prepared.as_ref().ok_or_else(order)?;
         let coarse = self.coarse.as_ref().ok_or_else(order)?;
-        match self.opts.refine {
-            Some(Refine::Icp) | None => {
-                let r =
-                    crate::register::refine_icp(p, &coarse.target_from_source, self.opts.viewpoint)
-                        .map_err(register_error)?;
-                self.refined = Some(r);
-            }
-        }
+        let (start, view) = (&coarse.target_from_source, self.opts.viewpoint);
+        let r = match self.opts.refine {
+            Some(Refine::IcpFlips) => crate::register::refine_with_flips(p, start, view),
+            Some(Refine::Icp) | None => crate::register::refine_icp(p, start, view),
+        };
+        self.refined = Some(r.map_err(register_error)?);
         Ok(())
     }
 

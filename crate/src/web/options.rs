@@ -131,7 +131,7 @@ fn fifteen() -> f32 {
 pub struct RegisterOpts {
     /// `icp`, `icp-plane`, `fgr`, `ransac`, `teaser`, `ppf`, `bpnet` (`dcp`, `prnet`, `idam`: later).
     pub method: Option<String>,
-    /// `"icp"`, or `"none"` / `null` for no refinement.
+    /// `"icp"`, `"icp-flips"`, or `"none"` / `null` for no refinement.
     #[serde(default)]
     pub refine: Option<String>,
     pub seed: Option<u64>,

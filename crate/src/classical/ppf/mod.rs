@@ -43,7 +43,7 @@ use crate::classical::icp::{IcpOptions, IcpVariant, icp_with_index};
 use crate::cloud::PointCloud;
 use crate::knn::KdIndex;
 use crate::prep::voxel_downsample;
-use crate::registration::{RegistrationResult, inlier_stats};
+use crate::registration::{RegistrationResult, inlier_stats, view_score};
 use crate::transform::RigidTransform;
 
 /// How the model table is built (fractions of the model's diameter).
@@ -200,7 +200,15 @@ pub fn ppf_register(
     let mut best: Option<(f32, RigidTransform)> = None;
     for c in clusters.iter().take(opts.candidates.max(1)) {
         let pose = refine(model, scene, &scene_index, &c.pose, opts);
-        let s = view_score(model, scene, &scene_index, &pose, eps, opts.eye);
+        let s = view_score(
+            &model.dense,
+            &model.dense_index,
+            scene,
+            &scene_index,
+            &pose,
+            eps,
+            opts.eye,
+        );
         if best.is_none_or(|(b, _)| s > b) {
             best = Some((s, pose));
         }
@@ -269,50 +277,4 @@ fn validate(o: &PpfOptions) -> Result<(), PpfError> {
         });
     }
     Ok(())
-}
-
-/// Vidal-style view-dependent score of `scene_from_model`: (model points facing a camera
-/// at `eye` with an observed point within `eps`) / (those points), times (observed
-/// points within `eps` of the model) / (observed points).
-pub fn view_score(
-    model: &PpfModel,
-    scene: &PointCloud,
-    scene_index: &KdIndex,
-    scene_from_model: &RigidTransform,
-    eps: f32,
-    eye: Option<Vec3>,
-) -> f32 {
-    let eps_sq = eps * eps;
-    let Some(normals) = model.dense.normals.as_ref() else {
-        return 0.0;
-    };
-    let (mut visible, mut matched) = (0usize, 0usize);
-    for (&p, &n) in model.dense.points.iter().zip(normals) {
-        let pc = scene_from_model.apply_point(p);
-        if eye.is_some_and(|e| scene_from_model.apply_vector(n).dot(pc - e) >= 0.0) {
-            continue;
-        }
-        visible += 1;
-        if scene_index
-            .nearest(pc)
-            .is_some_and(|nb| nb.distance_sq <= eps_sq)
-        {
-            matched += 1;
-        }
-    }
-    if visible == 0 {
-        return 0.0;
-    }
-    let model_from_scene = scene_from_model.inverse();
-    let explained = scene
-        .points
-        .iter()
-        .filter(|&&s| {
-            model
-                .dense_index
-                .nearest(model_from_scene.apply_point(s))
-                .is_some_and(|nb| nb.distance_sq <= eps_sq)
-        })
-        .count();
-    (matched as f32 / visible as f32) * (explained as f32 / scene.len().max(1) as f32)
 }

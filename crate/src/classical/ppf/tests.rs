@@ -207,3 +207,43 @@ fn refinement_fits_the_camera_facing_side_and_whole_model_icp_drifts() {
         "whole-model ICP was expected to drift on a one-sided view: {wr}°"
     );
 }
+
+#[test]
+fn flip_hypotheses_recover_a_pose_turned_half_way_round() {
+    use crate::camera::Viewpoint;
+    use crate::register::{Prepared, refine_icp, refine_with_flips};
+    let model = model_cloud(8);
+    let d = crate::eval::model_diameter(&model.points);
+    let mut rng = Pcg64Mcg::seed_from_u64(9);
+    let pose = RigidTransform::from_quat(random_rotation(&mut rng), Vec3::new(-15.0, 5.0, 3.0 * d));
+    let scene = view(&model, &pose, 0.002 * d, &mut rng);
+    let p = Prepared {
+        model,
+        target: scene,
+        voxel_size: 0.03 * d,
+        icp_distance: 0.09 * d,
+    };
+    // The ground truth turned 180° about the model's longest axis through its centroid.
+    let c = p.model.centroid().unwrap();
+    let (lo, hi) = p.model.bounds().unwrap();
+    let e = hi - lo;
+    let axis = if e.x >= e.y && e.x >= e.z {
+        Vec3::X
+    } else if e.y >= e.z {
+        Vec3::Y
+    } else {
+        Vec3::Z
+    };
+    let r = glam::Mat3::from_axis_angle(axis, std::f32::consts::PI);
+    let start = pose * RigidTransform::new(r, c - r * c);
+    let plain = refine_icp(&p, &start, Viewpoint::Origin).unwrap();
+    let flips = refine_with_flips(&p, &start, Viewpoint::Origin).unwrap();
+    let (pr, _) = plain.target_from_source.difference(&pose);
+    let (fr, ft) = flips.target_from_source.difference(&pose);
+    eprintln!("from the flipped pose: ICP {pr:.1}°, with flips {fr:.2}° {ft:.2} mm");
+    assert!(
+        pr > 20.0,
+        "plain ICP was expected to stay in the flipped basin: {pr}°"
+    );
+    assert!(fr < 2.0 && ft < 0.01 * d, "flips: {fr}° {ft}");
+}
