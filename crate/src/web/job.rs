@@ -16,7 +16,6 @@ use wasm_bindgen::JsValue;
 use super::convert::{Obj, now_ms, result_object};
 use super::engine::Engine;
 use super::error::{Code, WebError, WebResult, register_error};
-use crate::classical::icp::{IcpOptions, icp};
 use crate::cloud::PointCloud;
 use crate::register::{Method, Prepared, Refine, RegisterOptions, prepare, register_with};
 use crate::registration::RegistrationResult;
