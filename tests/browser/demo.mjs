@@ -1,6 +1,7 @@
 // End-to-end test of the browser demo (web/) in headless Chromium (TOOLCHAIN.md's flags:
 // --enable-unsafe-webgpu, no --disable-gpu, page on http://127.0.0.1 → a SwiftShader adapter):
-// the page loads with the WebGPU renderer active, RANSAC + ICP and BPNet + ICP register the
+// the page loads with the WebGPU renderer active (or WebGL2 with the reason, where the WebGPU
+// device is lost) and the 3D view drawing the observed points, RANSAC + ICP and BPNet + ICP register the
 // default LM-O object on the CPU backend, a mesh + depth PNG + scene_camera.json uploaded
 // through the file inputs register, a malformed file shows an error and the next run works,
 // cancel works, and no request leaves 127.0.0.1. Screenshots go to out/demo/.
@@ -72,8 +73,16 @@ try {
   await page.goto(url);
   await waitStatus(/^(ready|error)$/, 300_000);
   check((await status()) === "ready", `the page starts (status ${await status()}: ${await text("error-message")})`);
+  // WebGPU, or WebGL2 with the reason on the page when the WebGPU device is lost (headless
+  // Chromium's SwiftShader adapter loses it within a second: the view then falls back).
   const renderer = await page.evaluate(() => window.__renderer);
-  check(renderer === "webgpu", `three.js renders with WebGPU (${renderer})`);
+  const note = await page.textContent("#renderer-note");
+  check(renderer === "webgpu" || (renderer === "webgl2" && /device was lost/.test(note)),
+    `three.js renders with WebGPU, or says why not (${renderer}: ${note})`);
+  // The view is not black: the observed points of the default sample are drawn.
+  await page.waitForTimeout(500);
+  const lit = await page.evaluate(() => window.__litPixels());
+  check(lit > 500, `the 3D view draws the observed points (${lit} point-coloured pixels)`);
   await page.screenshot({ path: path.join(out, "before.png") });
 
   const results = {};
@@ -121,8 +130,12 @@ try {
 
   // Cancel: BPNet + ICP, cancelled right away.
   await page.selectOption('[data-testid="method"]', "bpnet+icp");
-  await page.click('[data-testid="run"]');
-  await page.click('[data-testid="cancel"]');
+  // Both clicks in one task: a software-rendered frame between two Playwright clicks can
+  // outlast the whole run.
+  await page.evaluate(() => {
+    document.querySelector('[data-testid="run"]').click();
+    document.querySelector('[data-testid="cancel"]').click();
+  });
   const c = await waitStatus(/(done|error|cancelled)$/);
   check(c === "cancelled", `cancel stops the run (${c})`);
   const again = await run("bpnet+icp");

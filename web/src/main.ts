@@ -451,8 +451,11 @@ async function main() {
   }
   await init();
   state.view = await View.create($("three"));
-  $("renderer-note").textContent = state.view.isWebGPU ? "renderer: WebGPU" : "renderer: WebGL2 (WebGPU is unavailable)";
+  $("renderer-note").textContent = state.view.isWebGPU
+    ? "renderer: WebGPU"
+    : `renderer: WebGL2 (${View.fallbackReason ?? "WebGPU is unavailable"})`;
   (window as unknown as { __renderer: string }).__renderer = state.view.isWebGPU ? "webgpu" : "webgl2";
+  (window as unknown as { __litPixels: () => number }).__litPixels = () => state.view?.litPixels() ?? 0;
   bindFiles();
   $("load-sample").addEventListener("click", () => loadSample(Number(sel.value)).catch((e) => { console.error(e?.stack ?? e); $("error-message").textContent = describe(e); setStatus("error"); }));
   sel.addEventListener("change", () => $("load-sample").click());

@@ -56,18 +56,88 @@ export class View {
       if (e.key === "t") this.gizmo.setMode("translate");
     });
     new ResizeObserver(() => this.resize()).observe(el);
+    this.controls.addEventListener("change", () => this.requestRender());
+    this.gizmo.addEventListener("change", () => this.requestRender());
     this.resize();
-    renderer.setAnimationLoop(() => {
-      this.controls.update();
-      renderer.render(this.scene, this.camera);
+  }
+
+  private pending = false;
+
+  /**
+   * Draws one frame at the next animation frame. The view renders on demand (a change of the
+   * camera, the gizmo or the content), not in a loop: a software adapter (SwiftShader) takes
+   * long for tens of thousands of instanced points, and a still view costs nothing.
+   */
+  requestRender() {
+    if (this.pending) return;
+    this.pending = true;
+    requestAnimationFrame(() => {
+      this.pending = false;
+      this.renderer.render(this.scene, this.camera);
     });
   }
 
+  /** Renders now and counts the pixels in the observed points' colour (for tests). */
+  litPixels(): number {
+    this.renderer.render(this.scene, this.camera);
+    const c = this.renderer.domElement;
+    const copy = Object.assign(document.createElement("canvas"), { width: c.width, height: c.height });
+    const g = copy.getContext("2d");
+    if (!g) return 0;
+    g.drawImage(c, 0, 0);
+    const d = g.getImageData(0, 0, copy.width, copy.height).data;
+    let n = 0;
+    for (let i = 0; i < d.length; i += 4) if (d[i + 2] > 150 && d[i] < 150 && d[i + 1] > 120) n++;
+    return n;
+  }
+
+  /** Why the view runs on WebGL2 although WebGPU exists (null: it does not, or it runs on WebGPU). */
+  static fallbackReason: string | null = null;
+
   static async create(el: HTMLElement): Promise<View> {
-    const renderer = new THREE.WebGPURenderer({ antialias: true });
-    await renderer.init();
+    let renderer = await View.checkedWebGPU();
+    if (!renderer) {
+      renderer = new THREE.WebGPURenderer({ antialias: true, forceWebGL: true });
+      await renderer.init();
+    }
     el.appendChild(renderer.domElement);
     return new View(el, renderer);
+  }
+
+  /**
+   * three's WebGPURenderer after one test frame, or null when its WebGPU device is lost
+   * meanwhile (then every later buffer creation fails and the view would stay black: seen
+   * with headless Chromium's SwiftShader adapter, where the device is destroyed within a
+   * second of its first frames).
+   */
+  private static async checkedWebGPU(): Promise<THREE.WebGPURenderer | null> {
+    const renderer = new THREE.WebGPURenderer({ antialias: true });
+    await renderer.init();
+    const backend = renderer.backend as { isWebGPUBackend?: boolean; device?: GPUDevice };
+    const device = backend.device;
+    if (!backend.isWebGPUBackend || !device) return renderer;
+    let lost: string | null = null;
+    device.lost.then((info) => (lost = `${info.reason}: ${info.message}`));
+    const scene = new THREE.Scene();
+    scene.add(new THREE.Mesh(new THREE.BoxGeometry(1, 1, 1), new THREE.MeshStandardMaterial()));
+    scene.add(new THREE.HemisphereLight(0xffffff, 0x334455, 1));
+    const camera = new THREE.PerspectiveCamera(45, 1, 0.1, 10);
+    camera.position.z = 3;
+    renderer.setSize(16, 16, false);
+    for (let i = 0; i < 3 && !lost; i++) {
+      try {
+        renderer.render(scene, camera);
+        await device.queue.onSubmittedWorkDone();
+      } catch (e) {
+        lost = String((e as Error)?.message ?? e);
+      }
+      await new Promise((r) => setTimeout(r, 250));
+    }
+    if (!lost) return renderer;
+    renderer.dispose();
+    View.fallbackReason = `the WebGPU device was lost (${lost})`;
+    renderer.setAnimationLoop(null);
+    return null;
   }
 
   /** Whether the renderer runs on WebGPU (false: three's WebGL2 fallback). */
@@ -83,13 +153,19 @@ export class View {
     this.renderer.domElement.style.height = "100%";
     this.camera.aspect = w / h;
     this.camera.updateProjectionMatrix();
+    this.requestRender();
   }
 
+  /** At most this many observed points are drawn (evenly thinned beyond). */
+  static readonly MAX_DRAWN_POINTS = 20_000;
+
   /** The observed points (camera frame), as small instanced cubes (WebGPU has no point size). */
-  setObserved(points: Float32Array, pointSize: number, fyOverHeight?: number) {
+  setObserved(all: Float32Array, pointSize: number, fyOverHeight?: number) {
     // The old instances are only removed: disposing a geometry that three's WebGPU backend
     // has drawn throws in r187 ("Invalid unregisterToken"), so one unit cube is shared.
     if (this.observed) this.root.remove(this.observed);
+    const stride = Math.max(1, Math.ceil(all.length / 3 / View.MAX_DRAWN_POINTS));
+    const points = stride === 1 ? all : all.filter((_, i) => Math.floor(i / 3) % stride === 0);
     const n = points.length / 3;
     const inst = new THREE.InstancedMesh(View.cube, View.pointMaterial, Math.max(n, 1));
     const m = new THREE.Matrix4();
@@ -120,6 +196,7 @@ export class View {
     this.controls.target.copy(target);
     this.camera.lookAt(target);
     this.controls.update();
+    this.requestRender();
   }
 
   /** The model, shown at `before` (wireframe) and at `after` (solid) poses. */
@@ -137,6 +214,7 @@ export class View {
       o.visible = false;
       this.root.add(o);
     }
+    this.requestRender();
   }
 
   private static place(o: THREE.Object3D, cameraFromModel: Float32Array) {
@@ -149,12 +227,14 @@ export class View {
     if (!this.before) return;
     if (cameraFromModel) View.place(this.before, cameraFromModel);
     else this.before.visible = false;
+    this.requestRender();
   }
 
   setAfter(cameraFromModel: Float32Array | null) {
     if (!this.after) return;
     if (cameraFromModel) View.place(this.after, cameraFromModel);
     else this.after.visible = false;
+    this.requestRender();
   }
 
   /** Shows the gizmo on the registered model; `onChange` gets the new camera_from_model. */
@@ -164,5 +244,6 @@ export class View {
       this.after.visible = true;
       this.gizmo.attach(this.after);
     } else this.gizmo.detach();
+    this.requestRender();
   }
 }
