@@ -135,6 +135,12 @@ export interface RegistrationResult extends PoseResult {
   targetPoints: number;
   /** BPNet: correspondences that went into Kabsch. */
   correspondences?: number;
+  /**
+   * BPNet: the matches its pose came from (hard selection's kept columns, or RANSAC's inlier
+   * candidates), 6 floats each: the model-frame source point, then the camera-frame target
+   * point (model units). Draw `cameraFromModel · source → target`.
+   */
+  matches?: Float32Array;
   /** The method's pose before refinement (when refined). */
   coarse?: PoseResult;
   timingsMs: { prepare: number; method: number; refine: number; total: number };

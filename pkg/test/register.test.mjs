@@ -98,6 +98,20 @@ test("BPNet returns a valid pose on the LM-O object", async () => {
   assert.equal(r.method, "bpnet");
   assert.equal(r.refine, "icp");
   assert.ok(r.correspondences >= 3, `${r.correspondences} correspondences`);
+  // The matches the pose came from: model-frame source → camera-frame target, 6 floats each;
+  // under the coarse pose most of them land near their target (RANSAC's inliers).
+  assert.ok(r.matches instanceof Float32Array && r.matches.length >= 18 && r.matches.length % 6 === 0, `matches ${r.matches?.length}`);
+  if (trained) {
+    const T = r.coarse.cameraFromModel;
+    let near = 0;
+    for (let k = 0; k < r.matches.length; k += 6) {
+      const [x, y, z] = [r.matches[k], r.matches[k + 1], r.matches[k + 2]];
+      const p = [0, 1, 2].map((i) => T[i] * x + T[4 + i] * y + T[8 + i] * z + T[12 + i]);
+      const d = Math.hypot(p[0] - r.matches[k + 3], p[1] - r.matches[k + 4], p[2] - r.matches[k + 5]);
+      if (d < 0.1 * o.diameter) near++;
+    }
+    assert.ok(near >= 0.8 * (r.matches.length / 6), `${near} of ${r.matches.length / 6} matches near their target`);
+  }
   assert.deepEqual(events.map((e) => e.stage), ["prepare", "network", "refine", "done"]);
   assert.deepEqual(events.map((e) => e.step), [0, 1, 2, 3]);
   assert.ok(events.every((e) => e.steps === 3));

@@ -97,6 +97,8 @@ try {
     check(Number.isFinite(rot) && Number.isFinite(tr) && (ok === "true" || ok === "false"), `${method} shows its errors: ${rot}° / ${tr} mm, ADD ok ${ok}`);
     check(pose.length === 16 && pose.every(Number.isFinite) && pose[15] === 1, `${method} shows a 4×4 pose`);
     check(r.frames > 3, `${method}: the page kept painting during the run (${r.frames} frames)`);
+    const lines = await page.evaluate(() => window.__matchLines());
+    if (method.startsWith("bpnet")) check(lines >= 3, `${method}: its kept matches are drawn as lines (${lines})`);
   }
   await page.screenshot({ path: path.join(out, "after.png") });
 

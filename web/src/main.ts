@@ -31,13 +31,15 @@ const state: {
   symmetric: boolean;
   objId: number | null;
   pose: Float32Array | null;
+  /** BPNet's kept matches of the last result (the package's `result.matches`). */
+  matches: Float32Array | null;
   running: AbortController | null;
   worker: RegistrarWorker | null;
   workerBackend: string;
   view: View | null;
 } = {
   mesh: null, meshUnitScale: 1, depth: null, camera: null, mask: null, cloud: null, rgb: null, gt: null,
-  gtFile: null, diameter: null, symmetric: false, objId: null, pose: null, running: null, worker: null,
+  gtFile: null, diameter: null, symmetric: false, objId: null, pose: null, matches: null, running: null, worker: null,
   workerBackend: "", view: null,
 };
 
@@ -156,9 +158,17 @@ function methodOptions(value: string): { method: string; refine: "icp" | "icp-fl
   return { method, refine: refine === "icp" || refine === "icp-flips" ? refine : "none" };
 }
 
-function showResult(r: { cameraFromModel: Float32Array; rotation: number[]; translation: number[]; fitness: number; inliers: number; timingsMs: Record<string, number> }) {
+/** The match lines, at the shown pose, when the toggle is on. */
+function showMatches() {
+  const on = ($("show-matches") as HTMLInputElement).checked;
+  state.view?.setMatches(on ? state.matches : null, state.pose);
+}
+
+function showResult(r: { cameraFromModel: Float32Array; rotation: number[]; translation: number[]; fitness: number; inliers: number; timingsMs: Record<string, number>; matches?: Float32Array }) {
   state.pose = r.cameraFromModel;
+  state.matches = r.matches ?? null;
   state.view?.setAfter(r.cameraFromModel);
+  showMatches();
   $("fitness").textContent = `${r.fitness.toFixed(3)} / ${r.inliers}`;
   $("timings").textContent = Object.entries(r.timingsMs).map(([k, v]) => `${k} ${v.toFixed(0)}`).join(", ");
   showPose(r.cameraFromModel);
@@ -313,6 +323,8 @@ async function loadSample(obj: number) {
     state.rgb = null;
   }
   state.pose = null;
+  state.matches = null;
+  showMatches();
   state.view?.setModel(state.mesh);
   state.view?.setAfter(null);
   state.view?.setBefore(null);
@@ -463,6 +475,8 @@ async function main() {
   $("refine").addEventListener("click", () => void runRegistration("refine"));
   $("cancel").addEventListener("click", () => state.running?.abort());
   $("finetune").addEventListener("click", () => void fineTune());
+  $("show-matches").addEventListener("change", showMatches);
+  (window as unknown as { __matchLines: () => number }).__matchLines = () => (state.matches && ($("show-matches") as HTMLInputElement).checked ? state.matches.length / 6 : 0);
   ($("gizmo") as HTMLInputElement).addEventListener("change", (e) => {
     const on = (e.target as HTMLInputElement).checked;
     if (on && !state.pose && state.mesh) {
@@ -478,6 +492,7 @@ async function main() {
     state.view?.setGizmo(on, (m) => {
       state.pose = m;
       showPose(m);
+      showMatches();
     });
   });
   $("export-json").addEventListener("click", () => {

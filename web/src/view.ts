@@ -26,6 +26,8 @@ export class View {
   private observed: THREE.InstancedMesh | null = null;
   private before: THREE.Mesh | null = null;
   private after: THREE.Mesh | null = null;
+  private matches: THREE.LineSegments | null = null;
+  private static matchMaterial = new THREE.LineBasicMaterial({ color: 0x7cff8a, transparent: true, opacity: 0.8 });
   private onGizmo: ((cameraFromModel: Float32Array) => void) | null = null;
 
   private constructor(private el: HTMLElement, renderer: THREE.WebGPURenderer) {
@@ -234,6 +236,30 @@ export class View {
     if (!this.after) return;
     if (cameraFromModel) View.place(this.after, cameraFromModel);
     else this.after.visible = false;
+    this.requestRender();
+  }
+
+  /**
+   * The network's kept matches as lines from the model point at `cameraFromModel` to its
+   * observed point (`segments`: 6 floats per match, model-frame source then camera-frame
+   * target, as the package's `result.matches`); null hides them.
+   */
+  setMatches(segments: Float32Array | null, cameraFromModel: Float32Array | null) {
+    if (this.matches) this.root.remove(this.matches); // see setObserved
+    this.matches = null;
+    if (segments && cameraFromModel && segments.length >= 6) {
+      const T = cameraFromModel;
+      const pos = new Float32Array(segments.length);
+      for (let k = 0; k + 5 < segments.length; k += 6) {
+        const [x, y, z] = [segments[k], segments[k + 1], segments[k + 2]];
+        for (let i = 0; i < 3; i++) pos[k + i] = T[i] * x + T[4 + i] * y + T[8 + i] * z + T[12 + i];
+        pos.set(segments.subarray(k + 3, k + 6), k + 3);
+      }
+      const geo = new THREE.BufferGeometry();
+      geo.setAttribute("position", new THREE.BufferAttribute(pos, 3));
+      this.matches = new THREE.LineSegments(geo, View.matchMaterial);
+      this.root.add(this.matches);
+    }
     this.requestRender();
   }
 

@@ -120,6 +120,10 @@ pub struct Prediction {
     /// pose comes from the most confident columns instead (see
     /// [`super::select::hard_select_at_least`]): treat it as a rough initial guess.
     pub low_confidence: bool,
+    /// The matches the pose came from, as (source index, target index) into the fed clouds:
+    /// hard selection's kept columns, RANSAC's inlier candidates; empty for weighted
+    /// selection (every row contributes) and for the centroid fallback.
+    pub matches: Vec<(u32, u32)>,
     pub probabilities: MatchProbabilities,
 }
 
@@ -189,13 +193,20 @@ impl Bpnet {
             has_bin: config.matcher == Matcher::Sinkhorn,
         };
         let mut low_confidence = false;
+        let mut kept: Vec<(u32, u32)> = Vec::new();
         let (target_from_source, correspondences) = match config.selection {
             Selection::Hard => {
                 let (matches, fallback) =
                     hard_select_at_least(&probabilities, config.hard_threshold, MIN_MATCHES);
                 low_confidence = fallback;
                 match pose_from_matches(source, target, &matches) {
-                    Ok(pose) => (pose, matches.len()),
+                    Ok(pose) => {
+                        kept = matches
+                            .iter()
+                            .map(|m| (m.source as u32, m.target as u32))
+                            .collect();
+                        (pose, matches.len())
+                    }
                     // An uninformative map (e.g. untrained weights): the centroid alignment,
                     // flagged, so a refinement can still start from it.
                     Err(_) if fallback => (centroid_alignment(source, target), 0),
@@ -208,6 +219,14 @@ impl Bpnet {
                 match ransac_pose(source, target, &candidates, inlier, 0) {
                     Ok((pose, inliers)) => {
                         low_confidence = inliers < MIN_MATCHES;
+                        kept = candidates
+                            .iter()
+                            .filter(|m| {
+                                (pose.apply_point(source[m.source]) - target[m.target]).length()
+                                    <= inlier
+                            })
+                            .map(|m| (m.source as u32, m.target as u32))
+                            .collect();
                         (pose, inliers)
                     }
                     Err(_) => {
@@ -227,6 +246,7 @@ impl Bpnet {
             target_from_source,
             correspondences,
             low_confidence,
+            matches: kept,
             probabilities,
         })
     }

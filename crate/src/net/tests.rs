@@ -49,6 +49,9 @@ fn prediction_gives_a_rigid_pose_and_rejects_bad_input() {
         Ok(p) => {
             let r = p.target_from_source.rotation;
             assert!((r.determinant() - 1.0).abs() < 1e-4);
+            // The kept matches index the fed clouds; hard selection keeps one per column.
+            assert!(p.matches.len() <= p.correspondences.max(20));
+            assert!(p.matches.iter().all(|&(i, j)| i < 30 && j < 20));
         }
         Err(e) => assert!(matches!(e, NetError::Pose(_)), "{e}"),
     }

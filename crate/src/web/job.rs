@@ -61,6 +61,8 @@ pub struct Job {
     coarse: Option<RegistrationResult>,
     refined: Option<RegistrationResult>,
     correspondences: Option<usize>,
+    /// BPNet's kept matches, 6 floats each (see `result`).
+    matches: Option<Vec<f32>>,
     voxel_size: f32,
     max_correspondence_distance: f32,
     model_points: usize,
@@ -125,6 +127,7 @@ impl Job {
             coarse: None,
             refined: None,
             correspondences: None,
+            matches: None,
             voxel_size: 0.0,
             max_correspondence_distance: 0.0,
             model_points: 0,
@@ -280,6 +283,20 @@ impl Job {
             1,
         ));
         self.correspondences = Some(p.correspondences);
+        // Each kept match as its model-frame source point and camera-frame target point.
+        let (m, t) = (pair.normalisation.model(), pair.normalisation.target());
+        let mut segments = Vec::with_capacity(p.matches.len() * 6);
+        for &(i, j) in &p.matches {
+            let (Some(&s), Some(&q)) = (
+                pair.source.points.get(i as usize),
+                pair.target.points.get(j as usize),
+            ) else {
+                continue;
+            };
+            segments.extend_from_slice(&m.invert_point(s).to_array());
+            segments.extend_from_slice(&t.invert_point(q).to_array());
+        }
+        self.matches = Some(segments);
         Ok(())
     }
 
@@ -332,6 +349,9 @@ impl Job {
             .set("timingsMs", timings);
         if let Some(c) = self.correspondences {
             o = o.set("correspondences", c as f64);
+        }
+        if let Some(m) = &self.matches {
+            o = o.f32s("matches", m);
         }
         if self.refined.is_some() {
             o = o.set("coarse", result_object(coarse).done());
