@@ -11,6 +11,8 @@
 //!
 //! Methods ([`Method`]): `icp`, `icp-plane` (from [`RegisterOptions::init`], or from the
 //! centroid alignment — identity rotation, model centroid on target centroid — without one),
+//! `icp-multistart` (the refinement's camera-facing ICP from 128 rotations about the centroid
+//! alignment covering SO(3), the best by view score; `iterations` sets the count),
 //! `fgr`, `ransac` (FPFH with radius 5 voxels and 100 neighbours), `teaser` (FPFH mutual
 //! matches, noise bound = 1 voxel), `ppf` (point-pair-feature voting with its defaults,
 //! [`crate::classical::ppf`]; the model's table is built on its first registration and

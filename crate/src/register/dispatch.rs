@@ -38,6 +38,10 @@ pub(super) fn run(
             let init = opts.init.unwrap_or_else(|| centroid_alignment(p));
             Ok(icp(&p.model, &p.target, &init, &o)?)
         }
+        Method::IcpMultistart => {
+            let starts = opts.iterations.unwrap_or(MULTISTART_ROTATIONS);
+            multistart_icp(p, starts, opts.viewpoint)
+        }
         Method::Fgr => {
             let (fm, ft) = features(p)?;
             let mut o = FgrOptions {
@@ -115,6 +119,86 @@ pub(super) fn run(
             reason: "the learned baselines come with a later issue".to_owned(),
         }),
     }
+}
+
+/// Start rotations of `icp-multistart` by default: 128 super-Fibonacci rotations leave no
+/// rotation farther than 42° from one of them, 99 % within 38° (64: 60° and 49°; 256: 35°
+/// and 30°). ICP's basin on the LM-O frame is about 30–45° (BENCHMARKS.md).
+pub const MULTISTART_ROTATIONS: usize = 128;
+
+/// [`Method::IcpMultistart`]: the model's centroid on the target's, turned by each of `n`
+/// rotations spread over SO(3) ([`super_fibonacci`]), refined by
+/// [`super::refine_icp`]; the best by [`crate::registration::view_score`] at one voxel.
+fn multistart_icp(
+    p: &Prepared,
+    n: usize,
+    viewpoint: crate::camera::Viewpoint,
+) -> Result<RegistrationResult, RegisterError> {
+    let (cm, ct) = match (p.model.centroid(), p.target.centroid()) {
+        (Some(m), Some(t)) => (m, t),
+        _ => {
+            return Err(RegisterError::Empty {
+                what: "model or target",
+                when: "",
+            });
+        }
+    };
+    let index = |pts: &[glam::Vec3], what| {
+        KdIndex::build(pts).map_err(|e| RegisterError::Prep {
+            what,
+            source: crate::prep::PrepError::from(e),
+        })
+    };
+    let (mi, ti) = (
+        index(&p.model.points, "model index")?,
+        index(&p.target.points, "target index")?,
+    );
+    let mut best: Option<(f32, RegistrationResult)> = None;
+    for q in super_fibonacci(n.max(1)) {
+        let r = glam::Mat3::from_quat(q);
+        let start = RigidTransform::new(r, ct - r * cm);
+        let fit = super::refine_icp(p, &start, viewpoint)?;
+        let s = crate::registration::view_score(
+            &p.model,
+            &mi,
+            &p.target,
+            &ti,
+            &fit.target_from_source,
+            p.voxel_size,
+            viewpoint.eye(),
+        );
+        if best.as_ref().is_none_or(|(b, _)| s > *b) {
+            best = Some((s, fit));
+        }
+    }
+    let (_, mut r) = best.ok_or(RegisterError::Empty {
+        what: "start rotations",
+        when: "",
+    })?;
+    r.iterations = n;
+    Ok(r)
+}
+
+/// `n` unit quaternions spread evenly over SO(3): Alexa's super-Fibonacci spirals (CVPR 2022).
+pub fn super_fibonacci(n: usize) -> Vec<glam::Quat> {
+    const PHI: f64 = std::f64::consts::SQRT_2;
+    const PSI: f64 = 1.533_751_168_755_204_3;
+    (0..n)
+        .map(|i| {
+            let s = i as f64 + 0.5;
+            let r = (s / n as f64).sqrt();
+            let big_r = (1.0 - s / n as f64).sqrt();
+            let alpha = std::f64::consts::TAU * s / PHI;
+            let beta = std::f64::consts::TAU * s / PSI;
+            glam::Quat::from_xyzw(
+                (r * alpha.sin()) as f32,
+                (r * alpha.cos()) as f32,
+                (big_r * beta.sin()) as f32,
+                (big_r * beta.cos()) as f32,
+            )
+            .normalize()
+        })
+        .collect()
 }
 
 /// FPFH of both prepared clouds (radius [`FPFH_RADIUS_VOXELS`] voxels).

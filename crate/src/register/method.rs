@@ -1,4 +1,4 @@
-//! Method names (`icp|icp-plane|fgr|ransac|teaser|ppf|bpnet|dcp|prnet|idam`) and the
+//! Method names (`icp|icp-plane|icp-multistart|fgr|ransac|teaser|ppf|bpnet|dcp|prnet|idam`) and the
 //! refinement stage.
 
 use std::fmt;
@@ -12,6 +12,9 @@ pub enum Method {
     Icp,
     /// Point-to-plane ICP (`icp-plane`).
     IcpPlane,
+    /// ICP from a fixed set of start rotations covering SO(3), the best by view score
+    /// (`icp-multistart`).
+    IcpMultistart,
     /// Fast Global Registration on FPFH matches (`fgr`).
     Fgr,
     /// RANSAC on FPFH matches (`ransac`).
@@ -29,9 +32,10 @@ pub enum Method {
 
 impl Method {
     /// Every method, in the order of [`Method::NAMES`].
-    pub const ALL: [Method; 10] = [
+    pub const ALL: [Method; 11] = [
         Self::Icp,
         Self::IcpPlane,
+        Self::IcpMultistart,
         Self::Fgr,
         Self::Ransac,
         Self::Teaser,
@@ -42,9 +46,10 @@ impl Method {
         Self::Idam,
     ];
     /// The accepted names.
-    pub const NAMES: [&'static str; 10] = [
+    pub const NAMES: [&'static str; 11] = [
         "icp",
         "icp-plane",
+        "icp-multistart",
         "fgr",
         "ransac",
         "teaser",

@@ -55,6 +55,7 @@ pub fn prepare(
     let mut t = voxel_downsample(target, voxel_size).map_err(prep("target voxels"))?;
     let (model_normals, target_normals) = match opts.method {
         Method::IcpPlane => (false, true),
+        Method::IcpMultistart => (true, false),
         Method::Fgr | Method::Ransac | Method::Teaser | Method::Ppf => (true, true),
         _ => (false, false),
     };

@@ -29,7 +29,9 @@ fn method_names_parse_and_list_the_accepted_ones() {
     let e = "sift".parse::<Method>().unwrap_err().to_string();
     assert!(
         e.contains("\"sift\"")
-            && e.contains("icp, icp-plane, fgr, ransac, teaser, ppf, bpnet, dcp, prnet, idam"),
+            && e.contains(
+                "icp, icp-plane, icp-multistart, fgr, ransac, teaser, ppf, bpnet, dcp, prnet, idam"
+            ),
         "{e}"
     );
     assert_eq!("icp".parse::<Refine>(), Ok(Refine::Icp));
@@ -283,4 +285,52 @@ fn bpnet_on_lmo_returns_a_rigid_pose_in_camera_units_and_needs_a_network() {
         assert!((placed - centre).length() < 150.0, "{placed} vs {centre}");
     }
     assert!(r.refined.is_some());
+}
+
+#[test]
+fn super_fibonacci_rotations_cover_so3() {
+    use rand::{Rng, SeedableRng};
+    let starts = super::dispatch::super_fibonacci(super::dispatch::MULTISTART_ROTATIONS);
+    let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(3);
+    let mut worst = 0f32;
+    for _ in 0..5000 {
+        let q = loop {
+            let v = glam::Vec4::new(
+                rng.random_range(-1.0..1.0),
+                rng.random_range(-1.0..1.0),
+                rng.random_range(-1.0..1.0),
+                rng.random_range(-1.0..1.0),
+            );
+            if v.length() > 0.1 && v.length() <= 1.0 {
+                break glam::Quat::from_vec4(v.normalize());
+            }
+        };
+        let nearest = starts
+            .iter()
+            .map(|s| 2.0 * s.dot(q).abs().min(1.0).acos().to_degrees())
+            .fold(f32::INFINITY, f32::min);
+        worst = worst.max(nearest);
+    }
+    eprintln!("128 super-Fibonacci rotations: farthest of 5000 random rotations {worst:.1}°");
+    // Measured 42.4° over 20,000 (numpy); a broken spiral leaves holes of 90° and more.
+    assert!(worst < 45.0, "covering radius {worst}°");
+}
+
+#[test]
+fn multistart_icp_registers_the_lmo_can_without_a_start_pose() {
+    let (model, target, gt) = lmo();
+    // 10 mm voxels (0.05 d) keep the debug build's 128 ICP runs short.
+    let opts = RegisterOptions {
+        method: Method::IcpMultistart,
+        voxel_size: Some(10.0),
+        ..Default::default()
+    };
+    let r = register(&model, &target, &opts).unwrap();
+    let diameter = 201.4;
+    let a = add(&model.points, &r.result.target_from_source, &gt);
+    let plain = register(&model, &target, &RegisterOptions::default()).unwrap();
+    let a0 = add(&model.points, &plain.result.target_from_source, &gt);
+    eprintln!("LM-O obj 5: ICP from the centroid ADD {a0:.1} mm, multi-start ICP {a:.1} mm");
+    assert!(a < 0.1 * diameter, "multi-start ADD {a}");
+    assert_eq!(r.result.iterations, 128);
 }

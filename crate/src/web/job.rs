@@ -1,7 +1,7 @@
 //! One registration, run stage by stage so the JS side can report progress and check an
 //! `AbortSignal` between stages (and, in a Worker, let an abort message in).
 //!
-//! - classical methods (`icp`, `icp-plane`, `fgr`, `ransac`, `teaser`, `ppf`): one stage,
+//! - classical methods (`icp`, `icp-plane`, `icp-multistart`, `fgr`, `ransac`, `teaser`, `ppf`): one stage,
 //!   `register` — [`crate::register::register_with`] itself, preparation and refinement
 //!   included, so the result is the native one;
 //! - `bpnet`: `prepare` (the one-voxel preparation of [`crate::register::prepare`] and the

@@ -29,7 +29,7 @@ pub enum EvalCommand {
 
 #[derive(Args, Clone)]
 pub struct MethodArgs {
-    /// icp | icp-plane | fgr | ransac | teaser | ppf | bpnet
+    /// icp | icp-plane | icp-multistart | fgr | ransac | teaser | ppf | bpnet
     #[arg(long)]
     method: String,
     /// Refinement after the method: icp.

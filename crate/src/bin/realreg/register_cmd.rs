@@ -6,7 +6,7 @@
 //!     ( --target CLOUD (.ply .pcd)
 //!     | --depth D.png --camera K.json [--mask M.png]
 //!     | --bop ROOT --scene S --im I --obj O )
-//!     [--init POSE.json] --method icp|icp-plane|fgr|ransac|teaser|ppf|bpnet|dcp|prnet|idam
+//!     [--init POSE.json] --method icp|icp-plane|icp-multistart|fgr|ransac|teaser|ppf|bpnet|dcp|prnet|idam
 //!     [--weights W.rrw] [--refine icp] [--voxel V] [--max-corr D] [--iters N] [--seed K] [--repeat N] --json
 //! ```
 
@@ -45,7 +45,7 @@ pub struct RegisterCliArgs {
     /// Start pose {"cam_R_m2c": [9], "cam_t_m2c": [3]} (ICP methods).
     #[arg(long)]
     init: Option<PathBuf>,
-    /// icp|icp-plane|fgr|ransac|teaser|ppf|bpnet|dcp|prnet|idam
+    /// icp|icp-plane|icp-multistart|fgr|ransac|teaser|ppf|bpnet|dcp|prnet|idam
     #[arg(long)]
     method: String,
     /// Network weights of --method bpnet (default: the bundled crate/weights/bpnet-small.rrw
