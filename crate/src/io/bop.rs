@@ -21,7 +21,7 @@ mod models_info;
 mod scene;
 
 use std::collections::BTreeMap;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use glam::Vec3;
 
@@ -203,24 +203,21 @@ impl BopDataset {
     /// `scene_gt_info.json`.
     pub fn scene(&self, scene_id: u32) -> Result<BopScene, BopError> {
         let dir = self.scene_dir(scene_id);
-        let cam_path = dir.join("scene_camera.json");
-        let gt_path = dir.join("scene_gt.json");
+        let read = |name: &str| {
+            let path = dir.join(name);
+            std::fs::read(&path).map_err(|source| BopError::Io { path, source })
+        };
         let info_path = dir.join("scene_gt_info.json");
-        let mut images = json::parse_scene_camera(&cam_path, &json::read_json(&cam_path)?)?;
         let info = if info_path.exists() {
-            Some(json::parse_scene_gt_info(
-                &info_path,
-                &json::read_json(&info_path)?,
-            )?)
+            Some(read("scene_gt_info.json")?)
         } else {
             None
         };
-        json::parse_scene_gt(
-            &gt_path,
-            &json::read_json(&gt_path)?,
-            &mut images,
-            info.as_ref(),
-            &info_path,
+        let images = parse_scene(
+            &dir,
+            &read("scene_camera.json")?,
+            &read("scene_gt.json")?,
+            info.as_deref(),
         )?;
         Ok(BopScene {
             dir,
@@ -228,6 +225,40 @@ impl BopDataset {
             images,
         })
     }
+}
+
+/// The images of a scene from the bytes of its `scene_camera.json`, `scene_gt.json` and
+/// optional `scene_gt_info.json` (errors name the files under `dir`).
+pub fn parse_scene(
+    dir: &Path,
+    camera: &[u8],
+    gt: &[u8],
+    gt_info: Option<&[u8]>,
+) -> Result<BTreeMap<u32, SceneImage>, BopError> {
+    let cam_path = dir.join("scene_camera.json");
+    let gt_path = dir.join("scene_gt.json");
+    let info_path = dir.join("scene_gt_info.json");
+    let mut images = json::parse_scene_camera(&cam_path, &json::json_bytes(&cam_path, camera)?)?;
+    let info = match gt_info {
+        Some(b) => Some(json::parse_scene_gt_info(
+            &info_path,
+            &json::json_bytes(&info_path, b)?,
+        )?),
+        None => None,
+    };
+    json::parse_scene_gt(
+        &gt_path,
+        &json::json_bytes(&gt_path, gt)?,
+        &mut images,
+        info.as_ref(),
+        &info_path,
+    )?;
+    Ok(images)
+}
+
+/// `models_info.json` from its bytes (errors name `path`).
+pub fn parse_models_info(path: &Path, bytes: &[u8]) -> Result<BTreeMap<u32, ModelInfo>, BopError> {
+    models_info::parse_models_info(path, &json::json_bytes(path, bytes)?)
 }
 
 #[cfg(test)]

@@ -17,7 +17,12 @@ pub(super) fn read_json(path: &Path) -> Result<Value, BopError> {
         path: path.to_owned(),
         source,
     })?;
-    serde_json::from_slice(&bytes).map_err(|source| BopError::Json {
+    json_bytes(path, &bytes)
+}
+
+/// Parses JSON bytes that came from `path` (named in errors).
+pub(super) fn json_bytes(path: &Path, bytes: &[u8]) -> Result<Value, BopError> {
+    serde_json::from_slice(bytes).map_err(|source| BopError::Json {
         path: path.to_owned(),
         source,
     })
