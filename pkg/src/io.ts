@@ -153,10 +153,47 @@ export function visibleMask(mesh: Mesh, depth: Uint16Array | DepthImage, options
   );
 }
 
-/** The column-major 4×4 of a BOP pose (`cam_R_m2c` row-major 9, `cam_t_m2c` 3). */
+/** Deviation `‖RᵀR − I‖` (Frobenius) of a row-major 3×3 from orthonormality. */
+function orthoError(R: number[]): number {
+  let e = 0;
+  for (let i = 0; i < 3; i++)
+    for (let j = 0; j < 3; j++) {
+      let d = 0;
+      for (let k = 0; k < 3; k++) d += R[k * 3 + i] * R[k * 3 + j];
+      e += (d - (i === j ? 1 : 0)) ** 2;
+    }
+  return Math.sqrt(e);
+}
+
+/** The nearest rotation to a near-orthonormal row-major 3×3 (polar iteration X ← (X + X⁻ᵀ)/2). */
+function nearestRotation(R: number[]): number[] {
+  let X = R.slice();
+  for (let it = 0; it < 8; it++) {
+    const [a, b, c, d, e, f, g, h, i] = X;
+    const cof = [e * i - f * h, f * g - d * i, d * h - e * g, c * h - b * i, a * i - c * g, b * g - a * h, b * f - c * e, c * d - a * f, a * e - b * d];
+    const det = a * cof[0] + b * cof[1] + c * cof[2];
+    X = X.map((x, k) => 0.5 * (x + cof[k] / det));
+  }
+  return X;
+}
+
+/** Rotations in BOP files deviate from orthonormal by up to this (LM-O's object 8: det 1.0029). */
+export const BOP_ROTATION_TOLERANCE = 1e-2;
+
+/**
+ * The column-major 4×4 of a BOP pose (`cam_R_m2c` row-major 9, `cam_t_m2c` 3). BOP's
+ * rotations are stored with a few digits: within {@link BOP_ROTATION_TOLERANCE} of
+ * orthonormal the nearest rotation is returned (the rest of the API asks for 1e-3), beyond
+ * it an `INVALID_INPUT` error.
+ */
 export function poseFromBop(rotation: ArrayLike<number>, translation: ArrayLike<number>): Float32Array {
-  const R = numbers(rotation, "rotation", 9);
   const t = numbers(translation, "translation", 3);
+  const given = numbers(rotation, "rotation", 9);
+  const err = orthoError(given);
+  if (!(err <= BOP_ROTATION_TOLERANCE)) {
+    throw new RealregError("INVALID_INPUT", `rotation is not a rotation: ‖RᵀR − I‖ = ${err.toExponential(3)} (BOP files are accepted within ${BOP_ROTATION_TOLERANCE})`);
+  }
+  const R = nearestRotation(given);
   // prettier-ignore
   return new Float32Array([
     R[0], R[3], R[6], 0,

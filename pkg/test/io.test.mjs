@@ -94,6 +94,23 @@ test("poseFromBop / poseToBop: column-major 4×4 ⇄ BOP R (row-major) + t", () 
   assert.deepEqual(poseToBop(m), { rotation: R, translation: [10, 20, 30] });
 });
 
+test("poseFromBop accepts BOP's rounded rotations (LM-O object 8) and returns a rotation", async () => {
+  // Every object of the LM-O frame loads, its GT through poseFromBop and visibleMask (object
+  // 8's stored rotation has det 1.0029, beyond the API's 1e-3 for poses).
+  for (const obj of [1, 5, 6, 8, 9, 10, 11, 12]) {
+    const o = lmoObject(obj);
+    assert.ok(o.points.length > 0, `object ${obj}`);
+    const m = o.gtPose;
+    for (let i = 0; i < 3; i++)
+      for (let j = 0; j < 3; j++) {
+        const d = m[4 * i] * m[4 * j] + m[4 * i + 1] * m[4 * j + 1] + m[4 * i + 2] * m[4 * j + 2];
+        assert.ok(Math.abs(d - (i === j ? 1 : 0)) < 1e-5, `object ${obj}: columns ${i}, ${j}: ${d}`);
+      }
+  }
+  const scaled = [1.1, 0, 0, 0, 1.1, 0, 0, 0, 1.1];
+  await expectCode(() => poseFromBop(scaled, [0, 0, 0]), "INVALID_INPUT");
+});
+
 test("bad input throws coded Errors, never a wasm trap", async () => {
   const K = [500, 0, 1.5, 0, 500, 1, 0, 0, 1];
   await expectCode(() => loadMesh(new Uint8Array(0), "ply"), "INVALID_FILE");
