@@ -101,3 +101,48 @@ test("1,000 seeded random bad inputs: coded Errors only, and the registrar still
     assert.ok(a < 0.1 * o.diameter, `${method} after the bad inputs: ADD ${a}`);
   }
 });
+
+test("300 seeded random bad registrations through realreg/worker: coded Errors, the worker keeps working", async () => {
+  const { RegistrarWorker } = await import("realreg/worker");
+  const r = rng(31);
+  const pick = (xs) => xs[Math.floor(r() * xs.length)];
+  const o = lmoObject(5);
+  const w = await RegistrarWorker.create();
+  try {
+    const mesh = () => ({ kind: "mesh", vertices: o.mesh.vertices.slice(), triangles: o.mesh.triangles.slice() });
+    const junk = [undefined, null, 0, NaN, "x", {}, [], [1, 2], true, new Float32Array(5), new Float32Array([NaN, 1, 2])];
+    const aborted = () => {
+      const c = new AbortController();
+      c.abort();
+      return c.signal;
+    };
+    const calls = [
+      () => w.register(pick([mesh(), pick(junk)]), pick([o.points.slice(), pick(junk)]), { method: pick(["sift", 7, null, "icp"]), voxelSize: pick([0, -1, NaN]) }),
+      () => w.register(mesh(), o.points.slice(), { method: "icp", [pick(["voxel", "methd", "iters"])]: 1 }),
+      () => w.register(mesh(), o.points.slice(), { method: pick(["icp", "ppf", "bpnet"]), signal: aborted() }),
+      () => w.refinePose(mesh(), o.points.slice(), { initCameraFromModel: pick([new Float32Array(16), new Float32Array(3), pick(junk)]) }),
+      () => w.register(mesh(), pick([new Float32Array(6), new Float32Array(0)]), { method: pick(["icp", "ppf", "ransac"]) }),
+    ];
+    const codes = new Map();
+    let threw = 0;
+    for (let k = 0; k < 300; k++) {
+      let err = null;
+      try {
+        await pick(calls)();
+      } catch (e) {
+        err = e;
+      }
+      if (err === null) continue;
+      threw++;
+      assert.ok(err instanceof Error, `call ${k}: a non-Error ${String(err)}`);
+      assert.ok(ERROR_CODES.includes(err.code), `call ${k}: ${err.name} without a known code: ${err.message}`);
+      codes.set(err.code, (codes.get(err.code) ?? 0) + 1);
+    }
+    console.log(`worker: ${threw} of 300 calls threw; codes: ${JSON.stringify(Object.fromEntries(codes))}`);
+    assert.ok(threw > 200, `${threw} errors`);
+    const ok = await w.register(mesh(), o.points.slice(), { method: "ppf", refine: "icp" });
+    assert.ok(add(o.mesh.vertices, ok.cameraFromModel, o.gtPose) < 0.1 * o.diameter, "the worker registers after the bad calls");
+  } finally {
+    w.free();
+  }
+});
