@@ -334,3 +334,129 @@ fn multistart_icp_registers_the_lmo_can_without_a_start_pose() {
     assert!(a < 0.1 * diameter, "multi-start ADD {a}");
     assert_eq!(r.result.iterations, 128);
 }
+
+/// Degenerate inputs × every method (issue 13): each cell is a typed error or a result with a
+/// finite rigid pose and fitness in [0, 1] — never a panic. The table is printed.
+#[cfg(feature = "cli")]
+#[test]
+fn degenerate_inputs_give_typed_errors_or_finite_poses_for_every_method() {
+    use crate::camera::Intrinsics;
+    let (model, target, _) = lmo();
+    let (net, _) = super::cli::load_network(None, None).unwrap();
+    let device = crate::net::cpu();
+    let prepare = net.config().input.prepare_config(0);
+    let grid = |n: usize, f: &dyn Fn(f32, f32) -> Vec3| -> Vec<Vec3> {
+        (0..n * n)
+            .map(|i| f((i % n) as f32, (i / n) as f32))
+            .collect()
+    };
+    let _ = Intrinsics::new(1.0, 1.0, 0.0, 0.0);
+    let mut nan = target.points.clone();
+    nan[7].y = f32::NAN;
+    let cases: Vec<(&str, PointCloud, PointCloud)> = vec![
+        ("empty target", model.clone(), PointCloud::new(vec![])),
+        (
+            "one point",
+            model.clone(),
+            PointCloud::new(vec![Vec3::new(0.0, 0.0, 800.0)]),
+        ),
+        (
+            "identical points",
+            model.clone(),
+            PointCloud::new(vec![Vec3::new(1.0, 2.0, 800.0); 500]),
+        ),
+        (
+            "collinear target",
+            model.clone(),
+            PointCloud::new(
+                (0..500)
+                    .map(|i| Vec3::new(i as f32 * 0.2, 0.0, 800.0))
+                    .collect(),
+            ),
+        ),
+        (
+            "coplanar target",
+            model.clone(),
+            PointCloud::new(grid(25, &|x, y| Vec3::new(x * 4.0, y * 4.0, 800.0))),
+        ),
+        ("NaN coordinate", model.clone(), PointCloud::new(nan)),
+        (
+            "scene in metres",
+            model.clone(),
+            PointCloud::new(target.points.iter().map(|p| *p / 1000.0).collect()),
+        ),
+        (
+            "nothing near the model",
+            model.clone(),
+            PointCloud::new(grid(30, &|x, y| Vec3::new(x * 50.0, y * 50.0, 5000.0))),
+        ),
+        ("empty model", PointCloud::new(vec![]), target.clone()),
+    ];
+    let methods = [
+        Method::Icp,
+        Method::IcpPlane,
+        Method::IcpMultistart,
+        Method::Fgr,
+        Method::Ransac,
+        Method::Teaser,
+        Method::Ppf,
+        Method::Bpnet,
+    ];
+    let mut table = String::from("| case |");
+    for m in methods {
+        table.push_str(&format!(" {m} |"));
+    }
+    table.push('\n');
+    for (name, m_cloud, t_cloud) in &cases {
+        table.push_str(&format!("| {name} |"));
+        for method in methods {
+            let opts = RegisterOptions {
+                method,
+                refine: Some(Refine::Icp),
+                iterations: Some(if method == Method::IcpMultistart {
+                    8
+                } else {
+                    200
+                }),
+                ..Default::default()
+            };
+            let n = NetRef {
+                net: &net,
+                device: &device,
+                prepare: &prepare,
+            };
+            let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                register_with(m_cloud, t_cloud, &opts, Some(n), &mut || 0.0)
+            }));
+            let cell = match outcome {
+                Err(_) => panic!("{name} × {method}: panicked"),
+                Ok(Err(e)) => {
+                    let s = e.to_string();
+                    assert!(!s.is_empty(), "{name} × {method}: an empty error");
+                    "error".to_string()
+                }
+                Ok(Ok(r)) => {
+                    let b = r.best();
+                    let rot = b.target_from_source.rotation;
+                    assert!(
+                        rot.is_finite() && (rot.determinant() - 1.0).abs() < 1e-2,
+                        "{name} × {method}: not a rotation {rot:?}"
+                    );
+                    assert!(
+                        b.target_from_source.translation.is_finite(),
+                        "{name} × {method}"
+                    );
+                    assert!(
+                        (0.0..=1.0).contains(&b.fitness),
+                        "{name} × {method}: fitness {}",
+                        b.fitness
+                    );
+                    format!("pose, fitness {:.2}", b.fitness)
+                }
+            };
+            table.push_str(&format!(" {cell} |"));
+        }
+        table.push('\n');
+    }
+    eprintln!("{table}");
+}
