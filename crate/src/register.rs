@@ -83,6 +83,17 @@ pub enum RegisterError {
     },
     #[error("{name} is {value}; it must be finite and positive")]
     BadOption { name: &'static str, value: f32 },
+    /// The target's extent and the model's size differ by more than
+    /// [`prepare::UNIT_MISMATCH_RATIO`] either way: almost always one cloud in mm and the
+    /// other in m.
+    #[error(
+        "the target spans {target_extent} and the model {model_diameter} (model units): {ratio:.0}× apart — are they in the same unit (mm vs m)?"
+    )]
+    UnitMismatch {
+        model_diameter: f32,
+        target_extent: f32,
+        ratio: f32,
+    },
     #[error("{what}: {source}")]
     Prep {
         what: &'static str,

@@ -14,6 +14,10 @@ pub const VOXEL_FRACTION_OF_DIAMETER: f32 = 0.03;
 pub const ICP_DISTANCE_VOXELS: f32 = 3.0;
 /// Neighbours of the PCA normals.
 pub const NORMAL_NEIGHBOURS: usize = 30;
+/// A target whose bounding-box diagonal is more than this many times larger or smaller than
+/// the model's diameter is refused as a unit mismatch (mm vs m is 1000×; a partial view of
+/// the object, or a whole room around it, stays well within 100× either way).
+pub const UNIT_MISMATCH_RATIO: f32 = 100.0;
 
 /// The clouds a method runs on.
 #[derive(Clone, Debug, PartialEq)]
@@ -39,9 +43,11 @@ pub fn prepare(
             return Err(RegisterError::Empty { what, when: "" });
         }
     }
+    let diameter = approximate_diameter(model)?;
+    check_units(diameter, target)?;
     let voxel_size = match opts.voxel_size {
         Some(v) => v,
-        None => VOXEL_FRACTION_OF_DIAMETER * approximate_diameter(model)?,
+        None => VOXEL_FRACTION_OF_DIAMETER * diameter,
     };
     positive("voxel_size", voxel_size)?;
     if let Some(d) = opts.max_correspondence_distance {
@@ -75,6 +81,27 @@ pub fn prepare(
         voxel_size,
         icp_distance,
     })
+}
+
+/// [`RegisterError::UnitMismatch`] when the target's extent and the model's diameter are more
+/// than [`UNIT_MISMATCH_RATIO`] apart (a target of one repeated point has no extent and passes).
+fn check_units(model_diameter: f32, target: &PointCloud) -> Result<(), RegisterError> {
+    let Some((lo, hi)) = target.bounds() else {
+        return Ok(());
+    };
+    let extent = (hi - lo).length();
+    if !(extent.is_finite() && extent > 0.0) {
+        return Ok(());
+    }
+    let ratio = (extent / model_diameter).max(model_diameter / extent);
+    if ratio > UNIT_MISMATCH_RATIO {
+        return Err(RegisterError::UnitMismatch {
+            model_diameter,
+            target_extent: extent,
+            ratio,
+        });
+    }
+    Ok(())
 }
 
 fn positive(name: &'static str, value: f32) -> Result<(), RegisterError> {

@@ -460,3 +460,28 @@ fn degenerate_inputs_give_typed_errors_or_finite_poses_for_every_method() {
     }
     eprintln!("{table}");
 }
+
+#[test]
+fn a_scene_in_metres_against_a_model_in_millimetres_is_named_a_unit_mismatch() {
+    let (model, target, _) = lmo();
+    let metres = PointCloud::new(target.points.iter().map(|p| *p / 1000.0).collect());
+    for method in [Method::Icp, Method::Ransac, Method::Ppf] {
+        let opts = RegisterOptions {
+            method,
+            ..Default::default()
+        };
+        let e = register(&model, &metres, &opts).unwrap_err();
+        assert!(
+            matches!(e, RegisterError::UnitMismatch { ratio, .. } if ratio > 500.0),
+            "{method}: {e}"
+        );
+        assert!(e.to_string().contains("mm vs m"), "{e}");
+    }
+    // The other way round too; and the right units pass.
+    let km = PointCloud::new(target.points.iter().map(|p| *p * 1000.0).collect());
+    assert!(matches!(
+        register(&model, &km, &RegisterOptions::default()),
+        Err(RegisterError::UnitMismatch { .. })
+    ));
+    assert!(register(&model, &target, &RegisterOptions::default()).is_ok());
+}

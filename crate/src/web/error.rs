@@ -97,7 +97,7 @@ pub fn register_error(e: crate::register::RegisterError) -> WebError {
     use crate::register::RegisterError as E;
     let code = match &e {
         E::MethodUnavailable { .. } => Code::MethodUnavailable,
-        E::Empty { .. } | E::BadOption { .. } => Code::InvalidInput,
+        E::Empty { .. } | E::BadOption { .. } | E::UnitMismatch { .. } => Code::InvalidInput,
         E::Prep { source, .. } => match source {
             crate::prep::PrepError::NonFinite { .. }
             | crate::prep::PrepError::Empty { .. }
