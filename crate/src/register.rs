@@ -153,15 +153,25 @@ pub fn refine_icp(
     start: &RigidTransform,
     viewpoint: crate::camera::Viewpoint,
 ) -> Result<RegistrationResult, RegisterError> {
-    let o = IcpOptions::new(p.icp_distance);
     let index = crate::knn::KdIndex::build(&p.target.points).map_err(IcpError::from)?;
+    refine_icp_with_index(p, &index, start, viewpoint)
+}
+
+/// [`refine_icp`] with a prebuilt index over `p.target.points`.
+fn refine_icp_with_index(
+    p: &Prepared,
+    target_index: &crate::knn::KdIndex,
+    start: &RigidTransform,
+    viewpoint: crate::camera::Viewpoint,
+) -> Result<RegistrationResult, RegisterError> {
+    let o = IcpOptions::new(p.icp_distance);
     let mut pose = *start;
     let mut last = None;
     let mut iterations = 0;
     for _ in 0..REFINE_ROUNDS {
         let facing = p.model.facing_camera(&pose, viewpoint.eye());
         let source = if facing.len() >= 3 { &facing } else { &p.model };
-        let r = crate::classical::icp::icp_with_index(source, &p.target, &index, &pose, &o)?;
+        let r = crate::classical::icp::icp_with_index(source, &p.target, target_index, &pose, &o)?;
         iterations += r.iterations;
         pose = r.target_from_source;
         last = Some(r);
@@ -174,25 +184,28 @@ pub fn refine_icp(
     Ok(r)
 }
 
-/// [`Refine::IcpFlips`]: [`refine_icp`] from `start` and from `start` turned 180° about each
-/// principal axis of the model (through its centroid), the best by
-/// [`crate::registration::view_score`] at one voxel.
-pub fn refine_with_flips(
+/// [`refine_icp`] from each of `starts`, the best by [`crate::registration::view_score`] at
+/// one voxel (the k-d trees built once for all starts); [`RegisterError::Empty`] with
+/// `what` / `when` when there is no start. Serves [`Refine::IcpFlips`] and
+/// [`Method::IcpMultistart`].
+pub(crate) fn best_refinement(
     p: &Prepared,
-    start: &RigidTransform,
+    starts: impl IntoIterator<Item = RigidTransform>,
     viewpoint: crate::camera::Viewpoint,
+    what: &'static str,
+    when: &'static str,
 ) -> Result<RegistrationResult, RegisterError> {
-    let prep_err = |source| RegisterError::Prep {
-        what: "refinement index",
-        source,
+    let index = |points: &[glam::Vec3], what| {
+        crate::knn::KdIndex::build(points).map_err(|e| RegisterError::Prep {
+            what,
+            source: crate::prep::PrepError::from(e),
+        })
     };
-    let model_index = crate::knn::KdIndex::build(&p.model.points)
-        .map_err(|e| prep_err(crate::prep::PrepError::from(e)))?;
-    let target_index = crate::knn::KdIndex::build(&p.target.points)
-        .map_err(|e| prep_err(crate::prep::PrepError::from(e)))?;
+    let model_index = index(&p.model.points, "model index")?;
+    let target_index = index(&p.target.points, "target index")?;
     let mut best: Option<(f32, RegistrationResult)> = None;
-    for flip in principal_flips(&p.model.points) {
-        let r = refine_icp(p, &(*start * flip), viewpoint)?;
+    for start in starts {
+        let r = refine_icp_with_index(p, &target_index, &start, viewpoint)?;
         let s = crate::registration::view_score(
             &p.model,
             &model_index,
@@ -206,10 +219,21 @@ pub fn refine_with_flips(
             best = Some((s, r));
         }
     }
-    best.map(|b| b.1).ok_or(RegisterError::Empty {
-        what: "model",
-        when: " for refinement",
-    })
+    best.map(|b| b.1).ok_or(RegisterError::Empty { what, when })
+}
+
+/// [`Refine::IcpFlips`]: [`refine_icp`] from `start` and from `start` turned 180° about each
+/// principal axis of the model (through its centroid), the best by
+/// [`crate::registration::view_score`] at one voxel.
+pub fn refine_with_flips(
+    p: &Prepared,
+    start: &RigidTransform,
+    viewpoint: crate::camera::Viewpoint,
+) -> Result<RegistrationResult, RegisterError> {
+    let starts = principal_flips(&p.model.points)
+        .into_iter()
+        .map(|flip| *start * flip);
+    best_refinement(p, starts, viewpoint, "model", " for refinement")
 }
 
 /// The identity and the 180° turns about the three principal axes of `points` through their

@@ -143,38 +143,11 @@ fn multistart_icp(
             });
         }
     };
-    let index = |pts: &[glam::Vec3], what| {
-        KdIndex::build(pts).map_err(|e| RegisterError::Prep {
-            what,
-            source: crate::prep::PrepError::from(e),
-        })
-    };
-    let (mi, ti) = (
-        index(&p.model.points, "model index")?,
-        index(&p.target.points, "target index")?,
-    );
-    let mut best: Option<(f32, RegistrationResult)> = None;
-    for q in super_fibonacci(n.max(1)) {
+    let starts = super_fibonacci(n.max(1)).into_iter().map(|q| {
         let r = glam::Mat3::from_quat(q);
-        let start = RigidTransform::new(r, ct - r * cm);
-        let fit = super::refine_icp(p, &start, viewpoint)?;
-        let s = crate::registration::view_score(
-            &p.model,
-            &mi,
-            &p.target,
-            &ti,
-            &fit.target_from_source,
-            p.voxel_size,
-            viewpoint.eye(),
-        );
-        if best.as_ref().is_none_or(|(b, _)| s > *b) {
-            best = Some((s, fit));
-        }
-    }
-    let (_, mut r) = best.ok_or(RegisterError::Empty {
-        what: "start rotations",
-        when: "",
-    })?;
+        RigidTransform::new(r, ct - r * cm)
+    });
+    let mut r = super::best_refinement(p, starts, viewpoint, "start rotations", "")?;
     r.iterations = n;
     Ok(r)
 }

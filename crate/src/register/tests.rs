@@ -289,22 +289,12 @@ fn bpnet_on_lmo_returns_a_rigid_pose_in_camera_units_and_needs_a_network() {
 
 #[test]
 fn super_fibonacci_rotations_cover_so3() {
-    use rand::{Rng, SeedableRng};
+    use rand::SeedableRng;
     let starts = super::dispatch::super_fibonacci(super::dispatch::MULTISTART_ROTATIONS);
     let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(3);
     let mut worst = 0f32;
     for _ in 0..5000 {
-        let q = loop {
-            let v = glam::Vec4::new(
-                rng.random_range(-1.0..1.0),
-                rng.random_range(-1.0..1.0),
-                rng.random_range(-1.0..1.0),
-                rng.random_range(-1.0..1.0),
-            );
-            if v.length() > 0.1 && v.length() <= 1.0 {
-                break glam::Quat::from_vec4(v.normalize());
-            }
-        };
+        let q = crate::classical::fpfh::test_support::random_rotation(&mut rng);
         let nearest = starts
             .iter()
             .map(|s| 2.0 * s.dot(q).abs().min(1.0).acos().to_degrees())

@@ -36,9 +36,9 @@ pub fn features(c: &PointCloud) -> Features {
     compute_fpfh(c, 5.0 * VOXEL, 100).expect("fpfh")
 }
 
-/// A uniformly random rotation (full SO(3)) and a translation of up to 1 m per axis.
-pub fn random_pose(rng: &mut Pcg64Mcg) -> RigidTransform {
-    let q = loop {
+/// A uniformly random rotation (full SO(3)): a uniform point of the unit 4-ball, normalised.
+pub fn random_rotation(rng: &mut Pcg64Mcg) -> Quat {
+    loop {
         let v = Vec3::new(
             rng.random_range(-1.0..1.0),
             rng.random_range(-1.0..1.0),
@@ -50,7 +50,12 @@ pub fn random_pose(rng: &mut Pcg64Mcg) -> RigidTransform {
         if n > 0.1 && n <= 1.0 {
             break q.normalize();
         }
-    };
+    }
+}
+
+/// A uniformly random rotation (full SO(3)) and a translation of up to 1 m per axis.
+pub fn random_pose(rng: &mut Pcg64Mcg) -> RigidTransform {
+    let q = random_rotation(rng);
     let t = Vec3::new(
         rng.random_range(-1.0..1.0),
         rng.random_range(-1.0..1.0),

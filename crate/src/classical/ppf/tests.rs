@@ -1,11 +1,12 @@
 //! PPF on synthetic views of an LM-O mesh (full-SO(3) poses, PCA normals, noise), on the
 //! real LM-O frame, and on its error paths.
 
-use glam::{Quat, Vec3};
+use glam::Vec3;
 use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64Mcg;
 
 use super::*;
+use crate::classical::fpfh::test_support::random_rotation;
 use crate::io::bop::BopDataset;
 use crate::io::testdata::data_dir;
 use crate::prep::estimate_normals;
@@ -43,21 +44,6 @@ fn view(model: &PointCloud, pose: &RigidTransform, sigma: f32, rng: &mut Pcg64Mc
         })
         .collect();
     estimate_normals(&PointCloud::new(points), 30, Vec3::ZERO).unwrap()
-}
-
-fn random_rotation(rng: &mut Pcg64Mcg) -> Quat {
-    loop {
-        let v = Vec3::new(
-            rng.random_range(-1.0..1.0),
-            rng.random_range(-1.0..1.0),
-            rng.random_range(-1.0..1.0),
-        );
-        let w: f32 = rng.random_range(-1.0..1.0);
-        let q = Quat::from_xyzw(v.x, v.y, v.z, w);
-        if q.length() > 0.1 && q.length() <= 1.0 {
-            break q.normalize();
-        }
-    }
 }
 
 #[test]
