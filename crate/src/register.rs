@@ -32,6 +32,8 @@ mod prepare;
 #[cfg(all(test, not(target_arch = "wasm32")))]
 mod tests;
 
+#[cfg(all(feature = "net", target_arch = "wasm32"))]
+pub(crate) use dispatch::net_result;
 pub use method::{Method, ParseMethodError, Refine};
 pub use prepare::{Prepared, prepare};
 
@@ -230,10 +232,7 @@ pub fn refine_with_flips(
     start: &RigidTransform,
     viewpoint: crate::camera::Viewpoint,
 ) -> Result<RegistrationResult, RegisterError> {
-    let starts = principal_flips(&p.model.points)
-        .into_iter()
-        .map(|flip| *start * flip);
-    best_refinement(p, starts, viewpoint, "model", " for refinement")
+    refine(p, Refine::IcpFlips, start, &[], viewpoint)
 }
 
 /// The identity and the 180° turns about the three principal axes of `points` through their
@@ -258,6 +257,31 @@ fn principal_flips(points: &[glam::Vec3]) -> Vec<RigidTransform> {
         out.push(RigidTransform::new(r, c - r * c));
     }
     out
+}
+
+/// The refinement stage of [`register_with`] (and of the npm package's staged job):
+/// [`Refine::Icp`] runs [`refine_icp`] from the method's pose `start`; [`Refine::IcpFlips`]
+/// runs [`refine_icp`] from `start`, from each of the method's `alternatives` (BPNet's
+/// further RANSAC hypotheses, [`crate::net::Prediction::alternatives`]; none for the
+/// classical methods), and from each of those turned 180° about the model's three principal
+/// axes, and keeps the best by [`crate::registration::view_score`].
+pub fn refine(
+    p: &Prepared,
+    how: Refine,
+    start: &RigidTransform,
+    alternatives: &[RigidTransform],
+    viewpoint: crate::camera::Viewpoint,
+) -> Result<RegistrationResult, RegisterError> {
+    match how {
+        Refine::Icp => refine_icp(p, start, viewpoint),
+        Refine::IcpFlips => {
+            let flips = principal_flips(&p.model.points);
+            let starts = std::iter::once(start)
+                .chain(alternatives)
+                .flat_map(|s| flips.iter().map(move |f| *s * *f));
+            best_refinement(p, starts, viewpoint, "model", " for refinement")
+        }
+    }
 }
 
 /// Registers `model` (model frame) to `target` (camera frame): see the module docs.
@@ -306,22 +330,23 @@ pub fn register_with(
     let t0 = clock();
     let p = prepare(model, target, opts)?;
     let t1 = clock();
-    let mut result = match (opts.method, net) {
+    let (mut result, alternatives) = match (opts.method, net) {
         #[cfg(feature = "net")]
         (Method::Bpnet, Some(n)) => dispatch::run_net(model, target, &p, n)?,
-        _ => dispatch::run(&p, opts)?,
+        _ => (dispatch::run(&p, opts)?, Vec::new()),
     };
     let t2 = clock();
     result.time_ms = t2 - t1;
     let refined = match opts.refine {
         None => None,
         Some(how) => {
-            let mut r = match how {
-                Refine::Icp => refine_icp(&p, &result.target_from_source, opts.viewpoint)?,
-                Refine::IcpFlips => {
-                    refine_with_flips(&p, &result.target_from_source, opts.viewpoint)?
-                }
-            };
+            let mut r = refine(
+                &p,
+                how,
+                &result.target_from_source,
+                &alternatives,
+                opts.viewpoint,
+            )?;
             r.time_ms = clock() - t2;
             Some(r)
         }

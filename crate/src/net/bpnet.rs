@@ -10,12 +10,15 @@ use super::config::EdgeFeatures;
 use super::config::{BpnetConfig, Matcher, Selection};
 use super::dgcnn::{Dgcnn, graph_tensors};
 use super::select::{
-    MatchProbabilities, candidate_matches, hard_select_at_least, pose_from_matches, ransac_pose,
-    weighted_pose,
+    MatchProbabilities, candidate_matches, hard_select_at_least, pose_from_matches,
+    ransac_hypotheses, weighted_pose,
 };
 
 /// Hard selection falls back to the most confident columns below this many matches.
 pub const MIN_MATCHES: usize = 16;
+
+/// Pose hypotheses of RANSAC selection, the first included ([`Prediction::alternatives`]).
+pub const HYPOTHESES: usize = 4;
 
 /// Identity rotation, source centroid onto target centroid.
 fn centroid_alignment(source: &[Vec3], target: &[Vec3]) -> RigidTransform {
@@ -124,6 +127,11 @@ pub struct Prediction {
     /// hard selection's kept columns, RANSAC's inlier candidates; empty for weighted
     /// selection (every row contributes) and for the centroid fallback.
     pub matches: Vec<(u32, u32)>,
+    /// Further pose hypotheses (`target_from_source`, same frame), most inliers first: with
+    /// RANSAC selection, the sequential RANSAC poses on the candidates the pose above does
+    /// not explain (up to [`HYPOTHESES`] in all, each with at least [`MIN_MATCHES`]
+    /// inliers, [`super::select::ransac_hypotheses`]); empty for the other selections.
+    pub alternatives: Vec<RigidTransform>,
     pub probabilities: MatchProbabilities,
 }
 
@@ -194,6 +202,7 @@ impl Bpnet {
         };
         let mut low_confidence = false;
         let mut kept: Vec<(u32, u32)> = Vec::new();
+        let mut alternatives = Vec::new();
         let (target_from_source, correspondences) = match config.selection {
             Selection::Hard => {
                 let (matches, fallback) =
@@ -216,8 +225,22 @@ impl Bpnet {
             Selection::Ransac => {
                 let candidates = candidate_matches(&probabilities, 2);
                 let inlier = 1.5 * config.input.voxel_size;
-                match ransac_pose(source, target, &candidates, inlier, 0) {
-                    Ok((pose, inliers)) => {
+                match ransac_hypotheses(
+                    source,
+                    target,
+                    &candidates,
+                    inlier,
+                    0,
+                    HYPOTHESES,
+                    MIN_MATCHES,
+                )
+                .map(|h| {
+                    let mut h = h.into_iter();
+                    let first = h.next();
+                    alternatives = h.map(|(pose, _)| pose).collect();
+                    first
+                }) {
+                    Ok(Some((pose, inliers))) => {
                         low_confidence = inliers < MIN_MATCHES;
                         kept = candidates
                             .iter()
@@ -229,7 +252,7 @@ impl Bpnet {
                             .collect();
                         (pose, inliers)
                     }
-                    Err(_) => {
+                    Ok(None) | Err(_) => {
                         low_confidence = true;
                         (centroid_alignment(source, target), 0)
                     }
@@ -247,6 +270,7 @@ impl Bpnet {
             correspondences,
             low_confidence,
             matches: kept,
+            alternatives,
             probabilities,
         })
     }

@@ -18,6 +18,9 @@ pub struct NetEstimate {
     pub correspondences: usize,
     /// See [`Prediction::low_confidence`].
     pub low_confidence: bool,
+    /// Further hypotheses ([`Prediction::alternatives`]), `camera_from_model` in the
+    /// original units.
+    pub alternatives: Vec<RigidTransform>,
     /// The prepared (normalised, fixed-size) clouds the network saw.
     pub prepared: PreparedPair,
 }
@@ -37,6 +40,11 @@ fn finish(prepared: PreparedPair, p: Prediction) -> NetEstimate {
         camera_from_model: prepared.normalisation.to_original(&p.target_from_source),
         correspondences: p.correspondences,
         low_confidence: p.low_confidence,
+        alternatives: p
+            .alternatives
+            .iter()
+            .map(|a| prepared.normalisation.to_original(a))
+            .collect(),
         prepared,
     }
 }

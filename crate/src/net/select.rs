@@ -155,6 +155,47 @@ pub fn ransac_pose(
     Ok((r.target_from_source, r.inliers))
 }
 
+/// Sequential RANSAC: [`ransac_pose`] on `candidates`, then again on the candidates the
+/// poses found so far do not explain (farther than `inlier_distance` under each), up to
+/// `max` poses, most inliers first; a later pose is kept only with at least `min_inliers`
+/// inliers. The first is [`ransac_pose`]'s own answer. A symmetric part or a repeated
+/// structure gives a score map with several consistent match sets: each becomes a pose
+/// hypothesis that a verification stage (view score after ICP) can choose from.
+pub fn ransac_hypotheses(
+    source: &[Vec3],
+    target: &[Vec3],
+    candidates: &[Match],
+    inlier_distance: f32,
+    seed: u64,
+    max: usize,
+    min_inliers: usize,
+) -> Result<Vec<(RigidTransform, usize)>, crate::classical::ransac::RansacError> {
+    let explained = |pose: &RigidTransform, m: &Match| {
+        (pose.apply_point(source[m.source]) - target[m.target]).length() <= inlier_distance
+    };
+    let first = ransac_pose(source, target, candidates, inlier_distance, seed)?;
+    let mut out = vec![first];
+    let mut left: Vec<Match> = candidates.to_vec();
+    while out.len() < max {
+        let Some(last) = out.last() else { break };
+        left.retain(|m| !explained(&last.0, m));
+        if left.len() < 3 {
+            break;
+        }
+        match ransac_pose(
+            source,
+            target,
+            &left,
+            inlier_distance,
+            seed + out.len() as u64,
+        ) {
+            Ok(h) if h.1 >= min_inliers => out.push(h),
+            _ => break,
+        }
+    }
+    Ok(out)
+}
+
 /// Kabsch on the hard matches: `target_from_source`.
 pub fn pose_from_matches(
     source: &[Vec3],
@@ -301,5 +342,60 @@ mod tests {
         let (dr, dt) = est.difference(&pose);
         assert!(dr < 1e-3 && dt < 1e-3, "{dr} {dt}");
         assert_eq!(inliers, 40);
+    }
+
+    #[test]
+    fn sequential_ransac_finds_both_poses_of_a_two_way_ambiguous_map() {
+        // Half of the target columns are the source under pose A, the other half under
+        // pose B; each column's only candidate is its true row. One RANSAC answers one pose;
+        // the sequential hypotheses give both, the larger set first.
+        let source: Vec<Vec3> = (0..80)
+            .map(|i| {
+                let f = i as f32;
+                Vec3::new((f * 0.7).sin(), (f * 1.3).cos(), (f * 0.37).sin() * 0.8)
+            })
+            .collect();
+        let a = RigidTransform::new(
+            glam::Mat3::from_quat(Quat::from_euler(glam::EulerRot::ZYX, 0.4, -0.3, 1.1)),
+            Vec3::new(0.2, 0.0, 0.5),
+        );
+        let b = RigidTransform::new(
+            glam::Mat3::from_quat(Quat::from_euler(glam::EulerRot::ZYX, 2.6, 0.9, -1.7)),
+            Vec3::new(-0.4, 0.3, 0.1),
+        );
+        let rows: Vec<usize> = (0..50).map(|j| (j * 3 + 1) % 80).collect();
+        let target: Vec<Vec3> = rows
+            .iter()
+            .enumerate()
+            .map(|(j, &i)| if j < 30 { a } else { b }.apply_point(source[i]))
+            .collect();
+        let candidates: Vec<Match> = rows
+            .iter()
+            .enumerate()
+            .map(|(j, &i)| Match {
+                source: i,
+                target: j,
+                probability: 0.5,
+            })
+            .collect();
+        let h = ransac_hypotheses(&source, &target, &candidates, 0.01, 0, 4, 10).unwrap();
+        assert_eq!(h.len(), 2, "two consistent sets, nothing left after them");
+        let (dr, dt) = h[0].0.difference(&a);
+        assert!(dr < 1e-3 && dt < 1e-3, "first = the larger set: {dr} {dt}");
+        let (dr, dt) = h[1].0.difference(&b);
+        assert!(dr < 1e-3 && dt < 1e-3, "second = the other: {dr} {dt}");
+        assert_eq!(
+            ransac_hypotheses(&source, &target, &candidates, 0.01, 0, 1, 10)
+                .unwrap()
+                .len(),
+            1
+        );
+        // A minimum above the second set's size keeps only the first.
+        assert_eq!(
+            ransac_hypotheses(&source, &target, &candidates, 0.01, 0, 4, 25)
+                .unwrap()
+                .len(),
+            1
+        );
     }
 }

@@ -199,7 +199,7 @@ pub(super) fn run_net(
     target: &crate::cloud::PointCloud,
     p: &Prepared,
     n: super::NetRef<'_>,
-) -> Result<RegistrationResult, RegisterError> {
+) -> Result<(RegistrationResult, Vec<RigidTransform>), RegisterError> {
     let est =
         crate::net::register::estimate(n.net, model, target, n.prepare, n.device).map_err(|e| {
             RegisterError::Net {
@@ -207,7 +207,7 @@ pub(super) fn run_net(
                 message: e.to_string(),
             }
         })?;
-    Ok(net_result(p, est.camera_from_model))
+    Ok((net_result(p, est.camera_from_model), est.alternatives))
 }
 
 /// The shared result of a learned method's pose.

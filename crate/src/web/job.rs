@@ -59,6 +59,8 @@ pub struct Job {
     #[cfg(feature = "net")]
     net_pair: Option<crate::prep::PreparedPair>,
     coarse: Option<RegistrationResult>,
+    /// The network's further hypotheses (camera_from_model), for `icp-flips`.
+    alternatives: Vec<crate::transform::RigidTransform>,
     refined: Option<RegistrationResult>,
     correspondences: Option<usize>,
     /// BPNet's kept matches, 6 floats each (see `result`).
@@ -125,6 +127,7 @@ impl Job {
             #[cfg(feature = "net")]
             net_pair: None,
             coarse: None,
+            alternatives: Vec::new(),
             refined: None,
             correspondences: None,
             matches: None,
@@ -267,21 +270,12 @@ impl Job {
         let pair = self.net_pair.as_ref().ok_or_else(order)?;
         let prepared = self.prepared.as_ref().ok_or_else(order)?;
         let camera_from_model = pair.normalisation.to_original(&p.target_from_source);
-        let stats = match crate::knn::KdIndex::build(&prepared.target.points) {
-            Ok(index) => crate::registration::inlier_stats(
-                &prepared.model.points,
-                &index,
-                &camera_from_model,
-                prepared.icp_distance,
-            ),
-            Err(_) => Default::default(),
-        };
-        self.coarse = Some(RegistrationResult::from_transform(
-            camera_from_model,
-            stats,
-            true,
-            1,
-        ));
+        self.coarse = Some(crate::register::net_result(prepared, camera_from_model));
+        self.alternatives = p
+            .alternatives
+            .iter()
+            .map(|a| pair.normalisation.to_original(a))
+            .collect();
         self.correspondences = Some(p.correspondences);
         // Each kept match as its model-frame source point and camera-frame target point.
         let (m, t) = (pair.normalisation.model(), pair.normalisation.target());
@@ -304,10 +298,8 @@ impl Job {
         let p = self.prepared.as_ref().ok_or_else(order)?;
         let coarse = self.coarse.as_ref().ok_or_else(order)?;
         let (start, view) = (&coarse.target_from_source, self.opts.viewpoint);
-        let r = match self.opts.refine {
-            Some(Refine::IcpFlips) => crate::register::refine_with_flips(p, start, view),
-            Some(Refine::Icp) | None => crate::register::refine_icp(p, start, view),
-        };
+        let how = self.opts.refine.unwrap_or(Refine::Icp);
+        let r = crate::register::refine(p, how, start, &self.alternatives, view);
         self.refined = Some(r.map_err(register_error)?);
         Ok(())
     }

@@ -233,3 +233,49 @@ fn flip_hypotheses_recover_a_pose_turned_half_way_round() {
     );
     assert!(fr < 2.0 && ft < 0.01 * d, "flips: {fr}° {ft}");
 }
+
+#[test]
+fn icp_flips_choose_among_the_methods_alternative_hypotheses() {
+    use crate::camera::Viewpoint;
+    use crate::register::{Prepared, Refine, refine};
+    let model = model_cloud(8);
+    let d = crate::eval::model_diameter(&model.points);
+    let mut rng = Pcg64Mcg::seed_from_u64(21);
+    let pose = RigidTransform::from_quat(random_rotation(&mut rng), Vec3::new(10.0, -5.0, 3.0 * d));
+    let scene = view(&model, &pose, 0.002 * d, &mut rng);
+    let p = Prepared {
+        model,
+        target: scene,
+        voxel_size: 0.03 * d,
+        icp_distance: 0.09 * d,
+    };
+    // The method's pose is 90° off about an oblique axis (ICP and its flips end 10° off, in a local minimum); its second
+    // hypothesis is 10° off. Only the refinement that looks at the alternatives recovers it.
+    let c = p.model.centroid().unwrap();
+    let turn = |axis: Vec3, deg: f32| {
+        let r = glam::Mat3::from_axis_angle(axis.normalize(), deg.to_radians());
+        pose * RigidTransform::new(r, c - r * c)
+    };
+    let start = turn(Vec3::new(1.0, 2.0, -0.5), 90.0);
+    let alternative = turn(Vec3::new(-0.3, 1.0, 0.8), 10.0);
+    let without = refine(&p, Refine::IcpFlips, &start, &[], Viewpoint::Origin).unwrap();
+    let with = refine(
+        &p,
+        Refine::IcpFlips,
+        &start,
+        &[alternative],
+        Viewpoint::Origin,
+    )
+    .unwrap();
+    let icp = refine(&p, Refine::Icp, &start, &[alternative], Viewpoint::Origin).unwrap();
+    let (wr, wt) = with.target_from_source.difference(&pose);
+    let (nr, _) = without.target_from_source.difference(&pose);
+    let (ir, _) = icp.target_from_source.difference(&pose);
+    eprintln!("alternatives: {wr:.2}° {wt:.2}; without {nr:.1}°; plain icp {ir:.1}°");
+    assert!(
+        wr < 2.0 && wt < 0.01 * d,
+        "with the alternative: {wr}° {wt}"
+    );
+    assert!(nr > 5.0, "the start's flips were expected to miss: {nr}°");
+    assert!(ir > 5.0, "plain icp refines the method's pose only: {ir}°");
+}
