@@ -24,6 +24,8 @@ pub struct BopEvalConfig {
     pub weights: Option<PathBuf>,
     /// Overrides the weights' selection.
     pub selection: Option<crate::net::Selection>,
+    /// Overrides the weights' input sizes (source, target).
+    pub points: Option<(usize, usize)>,
     pub seed: u64,
     /// The paper's real-data protocol: keep instances with at least this many target points…
     pub min_target_points: Option<usize>,
@@ -187,6 +189,7 @@ pub fn eval_bop(
             repeat: 1,
             weights: cfg.weights.clone(),
             selection: cfg.selection,
+            points: cfg.points,
             viewpoint: None,
         };
         let inst = match run(&args, &mut clock) {
@@ -427,6 +430,7 @@ mod tests {
             refine: None,
             weights: None,
             selection: None,
+            points: None,
             seed: 0,
             min_target_points: None,
             min_visib_fract: None,

@@ -144,6 +144,20 @@ impl Default for InputConfig {
 }
 
 impl InputConfig {
+    /// The same input at `num_source` / `num_target` points, the voxel scaled by
+    /// `√(self.num_source / num_source)` so the voxel grid keeps about as many cells as
+    /// points (the rule the training recipe scales the reference's voxel by). The network's
+    /// invariant edge features are scale-free, so weights run at other sizes; the sizes they
+    /// were trained at stay the default.
+    pub fn with_points(&self, num_source: usize, num_target: usize) -> InputConfig {
+        let scale = (self.num_source as f32 / num_source.max(1) as f32).sqrt();
+        InputConfig {
+            num_source,
+            num_target,
+            voxel_size: self.voxel_size * scale,
+        }
+    }
+
     /// The preparation for this network input with a subsampling `seed`.
     pub fn prepare_config(&self, seed: u64) -> crate::prep::PrepareConfig {
         crate::prep::PrepareConfig {

@@ -62,6 +62,9 @@ pub struct RegisterArgs {
     pub weights: Option<PathBuf>,
     /// Overrides the selection stored in the weights (`hard`, `ransac`, `weighted`).
     pub selection: Option<crate::net::Selection>,
+    /// Network input sizes (source, target) instead of the weights' own
+    /// ([`crate::net::InputConfig::with_points`]).
+    pub points: Option<(usize, usize)>,
     /// Where the camera is in the target's frame; `None`: the origin for depth and BOP
     /// targets (back-projected in the camera frame), unknown for cloud files.
     pub viewpoint: Option<crate::camera::Viewpoint>,
@@ -88,6 +91,38 @@ pub fn parse_viewpoint(s: &str) -> Result<crate::camera::Viewpoint, String> {
                 )),
             }
         }
+    }
+}
+
+/// The network input: the weights' own, or `points` = (source, target) with the voxel
+/// scaled to match; each count at least 16.
+pub fn net_input(
+    weights: crate::net::InputConfig,
+    points: Option<(usize, usize)>,
+) -> Result<crate::net::InputConfig, String> {
+    match points {
+        None => Ok(weights),
+        Some((n, m)) if n >= 16 && m >= 16 => Ok(weights.with_points(n, m)),
+        Some((n, m)) => Err(format!(
+            "--points {n},{m}: each cloud needs at least 16 points"
+        )),
+    }
+}
+
+/// Parses `--points N,M`.
+pub fn parse_points(s: &str) -> Result<(usize, usize), String> {
+    let v: Vec<usize> = s
+        .split(',')
+        .map(|x| x.trim().parse::<usize>())
+        .collect::<Result<_, _>>()
+        .map_err(|_| {
+            format!("--points {s:?}: expected two counts, source,target (e.g. 512,384)")
+        })?;
+    match v[..] {
+        [n, m] => Ok((n, m)),
+        _ => Err(format!(
+            "--points {s:?}: expected two counts, source,target (e.g. 512,384)"
+        )),
     }
 }
 
@@ -118,7 +153,7 @@ pub fn run(args: &RegisterArgs, clock: &mut dyn FnMut() -> f64) -> Result<Value,
     let net = load_net(args)?;
     // The network's own preparation (its weights say what it was trained on).
     let prepare = match &net {
-        Some((n, _)) => n.config().input.prepare_config(args.seed),
+        Some((n, _)) => net_input(n.config().input, args.points)?.prepare_config(args.seed),
         None => crate::prep::PrepareConfig {
             seed: args.seed,
             ..Default::default()

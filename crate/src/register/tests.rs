@@ -184,6 +184,7 @@ fn cli_run_reports_bop_names_and_gt_errors() {
         weights: None,
         viewpoint: None,
         selection: None,
+        points: None,
     };
     let mut t = 0.0;
     let out = run(&args, &mut || {

@@ -66,6 +66,33 @@ impl Batch {
         }
         Ok(out)
     }
+
+    /// The batch cut into `parts` consecutive groups of pairs, as equal as can be (the first
+    /// `batch % parts` one pair larger); fewer groups when there are fewer pairs, none empty.
+    pub fn split(&self, parts: usize) -> Vec<Batch> {
+        let parts = parts.clamp(1, self.batch.max(1));
+        let (base, extra) = (self.batch / parts, self.batch % parts);
+        let (n, m) = (self.n, self.m);
+        let label_len = (n + 1) * (m + 1);
+        let mut out = Vec::with_capacity(parts);
+        let mut first = 0;
+        for k in 0..parts {
+            let b = base + usize::from(k < extra);
+            let r = first..first + b;
+            out.push(Batch {
+                source: self.source[r.start * n * 3..r.end * n * 3].to_vec(),
+                target: self.target[r.start * m * 3..r.end * m * 3].to_vec(),
+                labels: self.labels[r.start * label_len..r.end * label_len].to_vec(),
+                rotation: self.rotation[r.start * 9..r.end * 9].to_vec(),
+                translation: self.translation[r.start * 3..r.end * 3].to_vec(),
+                batch: b,
+                n,
+                m,
+            });
+            first = r.end;
+        }
+        out
+    }
 }
 
 #[cfg(test)]
@@ -132,5 +159,20 @@ mod tests {
                 m0: 2
             })
         );
+    }
+
+    #[test]
+    fn split_parts_pack_as_their_pairs_would() {
+        let pairs: Vec<TrainingPair> = (0..5).map(|k| pair(3, 2, &[(k % 3, k % 2)])).collect();
+        let whole = Batch::from_pairs(&pairs).unwrap();
+        let parts = whole.split(2);
+        assert_eq!(parts.len(), 2);
+        assert_eq!(parts[0], Batch::from_pairs(&pairs[..3]).unwrap());
+        assert_eq!(parts[1], Batch::from_pairs(&pairs[3..]).unwrap());
+        assert_eq!(whole.split(1), vec![whole.clone()]);
+        // More parts than pairs: one pair each; zero parts: the whole batch.
+        assert_eq!(whole.split(9).len(), 5);
+        assert!(whole.split(9).iter().all(|b| b.batch == 1));
+        assert_eq!(whole.split(0), vec![whole]);
     }
 }

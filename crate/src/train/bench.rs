@@ -18,21 +18,25 @@ pub struct TrainBench {
     pub pairs_per_s: f64,
     pub step_ms: f64,
     /// Host inputs (k-NN graphs, invariant edge features) and the forward pass with the loss.
-    pub forward_ms: f64,
-    pub backward_ms: f64,
-    pub optimizer_ms: f64,
+    /// The phases are timed with one worker only (`null` with several, whose phases
+    /// overlap on their threads).
+    pub forward_ms: Option<f64>,
+    pub backward_ms: Option<f64>,
+    pub optimizer_ms: Option<f64>,
     /// Rendering and labelling one batch (not part of `step_ms`).
     pub data_ms_per_batch: f64,
     pub points: [usize; 2],
     pub batch: usize,
+    /// [`OptimConfig::workers`].
+    pub workers: usize,
     pub steps: usize,
     pub loss_first: f32,
     pub params: usize,
 }
 
-fn median(mut v: Vec<f64>) -> f64 {
+fn median(mut v: Vec<f64>) -> Option<f64> {
     v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
+    v.get(v.len() / 2).copied()
 }
 
 /// Times `steps` training steps (after one warm-up) of a fresh `net` on batches of
@@ -59,7 +63,19 @@ pub fn bench_train(
     let params = burn::module::Module::num_params(&trainer.net);
     let (mut fwd, mut bwd, mut opt, mut total) = (vec![], vec![], vec![], vec![]);
     let mut loss_first = f32::NAN;
-    for (i, batch) in batches.iter().enumerate() {
+    if optim.workers > 1 {
+        for (i, batch) in batches.iter().enumerate() {
+            let t = Instant::now();
+            let s = trainer.step_on(batch)?;
+            let _ = trainer.net.embed.norm5.gamma.val().into_data();
+            if i == 0 {
+                loss_first = s.loss;
+            } else {
+                total.push(t.elapsed().as_secs_f64() * 1e3);
+            }
+        }
+    }
+    for (i, batch) in batches.iter().enumerate().filter(|_| optim.workers <= 1) {
         let t = Instant::now();
         let (input, labels) = batch_tensors(batch, trainer.net.config(), &trainer.device);
         let loss = batch_loss(&trainer.net, input, labels);
@@ -85,13 +101,14 @@ pub fn bench_train(
         opt.push((t_all - t_bwd) * 1e3);
         total.push(t_all * 1e3);
     }
-    let step_ms = median(total);
+    let step_ms = median(total).unwrap_or(f64::NAN);
     Ok(TrainBench {
         pairs_per_s: optim.batch as f64 / (step_ms / 1e3),
         step_ms,
         forward_ms: median(fwd),
         backward_ms: median(bwd),
         optimizer_ms: median(opt),
+        workers: optim.workers,
         data_ms_per_batch: data_ms,
         points: [pair.num_source, pair.num_target],
         batch: optim.batch,

@@ -24,7 +24,7 @@ pub use validate::{ValidationStats, validate};
 
 use burn::module::Module;
 use burn::optim::decay::WeightDecayConfig;
-use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
+use burn::optim::{AdamConfig, GradientsAccumulator, GradientsParams, ModuleOptimizer};
 use burn::tensor::{Device, Tensor, TensorData};
 use serde::{Deserialize, Serialize};
 
@@ -45,6 +45,18 @@ pub struct OptimConfig {
     /// outliers, so with weight 1 the bin entries dominate the loss early on.
     #[serde(default = "default_match_weight")]
     pub match_weight: f32,
+    /// Data-parallel workers: each step cuts the batch into this many parts
+    /// ([`Batch::split`]) whose forward and backward passes run on their own threads, and
+    /// sums their gradients (each part's loss weighted by its share of the batch) before one
+    /// Adam step. Batch norm then uses each part's current statistics ("ghost" batches of
+    /// `batch / workers` pairs), so the result depends on this count: it is part of the
+    /// recipe. 1: the whole batch on the calling thread.
+    #[serde(default = "default_workers")]
+    pub workers: usize,
+}
+
+fn default_workers() -> usize {
+    1
 }
 
 fn default_match_weight() -> f32 {
@@ -58,6 +70,7 @@ impl Default for OptimConfig {
             learning_rate: 1e-3,
             weight_decay: 1e-4,
             match_weight: 1.0,
+            workers: 1,
         }
     }
 }
@@ -140,6 +153,25 @@ pub fn batch_loss(net: &Bpnet, input: NetInput, labels: Tensor<3>) -> Tensor<1> 
     nll_loss(log_p, labels)
 }
 
+/// The training loss of `batch` (labelled matches weighted `match_weight`).
+fn loss_of(net: &Bpnet, match_weight: f32, batch: &Batch, device: &Device) -> Tensor<1> {
+    let (input, labels) = weighted_batch_tensors(batch, net.config(), match_weight, device);
+    batch_loss(net, input, labels)
+}
+
+/// Maps every float parameter to a fresh autodiff leaf with the same id and value.
+struct FreshLeaves;
+
+impl burn::module::ModuleMapper for FreshLeaves {
+    fn map_float<const D: usize>(
+        &mut self,
+        param: burn::module::Param<Tensor<D>>,
+    ) -> burn::module::Param<Tensor<D>> {
+        let grad = param.is_require_grad();
+        param.map(|t| t.detach().set_require_grad(grad))
+    }
+}
+
 /// The training loop's state: the network (on an autodiff device), Adam, the iteration.
 pub struct Trainer {
     pub net: Bpnet,
@@ -190,9 +222,52 @@ impl Trainer {
 
     /// One optimiser step on `batch` (a synchronous loss readback).
     pub fn step_on(&mut self, batch: &Batch) -> Result<StepStats, TrainError> {
+        if self.config.workers > 1 && batch.batch > 1 {
+            return self.step_parts(batch, cfg!(not(target_arch = "wasm32")));
+        }
         let loss = self.loss_on(batch);
         let value: f32 = loss.clone().into_scalar();
-        self.apply(batch, loss, value)
+        let grads = GradientsParams::from_grads(loss.backward(), &self.net);
+        self.apply(batch, grads, value)
+    }
+
+    /// [`Trainer::step_on`] with [`OptimConfig::workers`] parts of the batch, natively each on
+    /// a thread of the rayon pool the kernels use (wasm32: one after the other, the same
+    /// sums); the parts' gradients are summed in part order (deterministic).
+    fn step_parts(&mut self, batch: &Batch, parallel: bool) -> Result<StepStats, TrainError> {
+        let parts = batch.split(self.config.workers);
+        let total = batch.batch as f32;
+        let this = &*self;
+        let part_grads = |part: &Batch| {
+            // Each worker's own leaves (same parameter ids, new autodiff nodes), so the
+            // workers' graphs stay apart: burn's autodiff merges graphs that share a node
+            // and holds a graph's lock through its whole backward pass.
+            let net = this.net.clone().map(&mut FreshLeaves);
+            let share = part.batch as f32 / total;
+            let loss =
+                loss_of(&net, this.config.match_weight, part, &this.device).mul_scalar(share);
+            let value: f32 = loss.clone().into_scalar();
+            (value, GradientsParams::from_grads(loss.backward(), &net))
+        };
+        #[cfg(not(target_arch = "wasm32"))]
+        let results: Vec<(f32, GradientsParams)> = if parallel {
+            use rayon::prelude::*;
+            parts.par_iter().map(part_grads).collect()
+        } else {
+            parts.iter().map(part_grads).collect()
+        };
+        #[cfg(target_arch = "wasm32")]
+        let results: Vec<(f32, GradientsParams)> = {
+            let _ = parallel;
+            parts.iter().map(part_grads).collect()
+        };
+        let mut acc = GradientsAccumulator::<Bpnet>::new();
+        let mut value = 0.0f32;
+        for (v, g) in results {
+            value += v;
+            acc.accumulate(&self.net, g);
+        }
+        self.apply(batch, acc.grads(), value)
     }
 
     /// [`Trainer::step_on`] with the loss read back asynchronously: the form for devices
@@ -205,30 +280,24 @@ impl Trainer {
             .first()
             .copied()
             .ok_or_else(|| TrainError::Readback("an empty loss tensor".into()))?;
-        self.apply(batch, loss, value)
+        let grads = GradientsParams::from_grads(loss.backward(), &self.net);
+        self.apply(batch, grads, value)
     }
 
     fn loss_on(&self, batch: &Batch) -> Tensor<1> {
-        let (input, labels) = weighted_batch_tensors(
-            batch,
-            self.net.config(),
-            self.config.match_weight,
-            &self.device,
-        );
-        batch_loss(&self.net, input, labels)
+        loss_of(&self.net, self.config.match_weight, batch, &self.device)
     }
 
-    /// Backward pass and optimiser step for the loss of `batch`, whose value is `value`.
+    /// The optimiser step with the gradients of `batch`'s loss, whose value is `value`.
     fn apply(
         &mut self,
         batch: &Batch,
-        loss: Tensor<1>,
+        grads: GradientsParams,
         value: f32,
     ) -> Result<StepStats, TrainError> {
         if !value.is_finite() {
             return Err(TrainError::NonFinite(value, self.iteration));
         }
-        let grads = GradientsParams::from_grads(loss.backward(), &self.net);
         // A module clone shares its parameter handles; the optimiser returns the updated one.
         self.net = self
             .optim

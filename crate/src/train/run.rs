@@ -36,6 +36,10 @@ pub struct RunConfig {
     pub seed: u64,
     /// Stop after this many seconds of this invocation (checkpointing first); `None`: no limit.
     pub time_limit_s: Option<f64>,
+    /// Start a new run (no checkpoint in `out` yet) from these weights instead of fresh ones,
+    /// with a fresh optimiser: fine-tuning, e.g. at another input size. Their sizes and edge
+    /// features must be the run's; the run's input (points, voxel) replaces theirs.
+    pub init: Option<PathBuf>,
 }
 
 impl RunConfig {
@@ -55,6 +59,7 @@ impl RunConfig {
             log_every: 10,
             seed: 0,
             time_limit_s: None,
+            init: None,
         }
     }
 }
@@ -133,7 +138,10 @@ pub fn run(cfg: &RunConfig, progress: &mut dyn FnMut(&Value)) -> Result<Option<V
             t.config = cfg.optim;
             (t, state.elapsed_s)
         }
-        None => (Trainer::new(&cfg.net, cfg.optim, &device)?, 0.0),
+        None => match &cfg.init {
+            Some(path) => (init_from(path, cfg, &device)?, 0.0),
+            None => (Trainer::new(&cfg.net, cfg.optim, &device)?, 0.0),
+        },
     };
     let mut log = Log::open(&cfg.out.join("log.jsonl"))?;
     let mut emit = |log: &mut Log, v: Value| {
@@ -155,6 +163,8 @@ pub fn run(cfg: &RunConfig, progress: &mut dyn FnMut(&Value)) -> Result<Option<V
         "match_weight": cfg.optim.match_weight,
         "selection": format!("{:?}", trainer.net.config().selection),
         "preset": trainer.net.config().size.name(),
+        "workers": cfg.optim.workers,
+        "init": cfg.init.as_ref().map(|p| p.display().to_string()),
     })
     .as_object()
     .cloned()
@@ -231,6 +241,32 @@ pub fn run(cfg: &RunConfig, progress: &mut dyn FnMut(&Value)) -> Result<Option<V
         }
     }
     Ok(last_val)
+}
+
+/// A trainer whose network starts from the weights file `path` ([`RunConfig::init`]).
+fn init_from(
+    path: &Path,
+    cfg: &RunConfig,
+    device: &burn::tensor::Device,
+) -> Result<Trainer, TrainError> {
+    let bytes = std::fs::read(path)
+        .map_err(|e| TrainError::Config(format!("--init {}: {e}", path.display())))?;
+    let device = if device.is_autodiff() {
+        device.clone()
+    } else {
+        device.clone().autodiff()
+    };
+    let (net, header) = crate::net::weights::from_bytes(&bytes, Some(&cfg.net), &device)
+        .map_err(|e| TrainError::Config(format!("--init {}: {e}", path.display())))?;
+    if header.config.edge_features != cfg.net.edge_features {
+        return Err(TrainError::Config(format!(
+            "--init {}: its network has {:?} edge features; this run asks for {:?}",
+            path.display(),
+            header.config.edge_features,
+            cfg.net.edge_features
+        )));
+    }
+    Trainer::from_net(net, cfg.optim, device)
 }
 
 /// Batches for `iterations`, made on their own thread, two ahead of the consumer; the thread

@@ -27,6 +27,7 @@ const OPTIM: OptimConfig = OptimConfig {
     learning_rate: 1e-3,
     weight_decay: 1e-4,
     match_weight: 1.0,
+    workers: 1,
 };
 
 /// Two trainers with the same fresh weights (the second loaded from the first's file, as a
@@ -52,6 +53,44 @@ fn max_diff(a: &[f32], b: &[f32]) -> f32 {
         .zip(b)
         .map(|(x, y)| (x - y).abs())
         .fold(0.0, f32::max)
+}
+
+#[test]
+fn data_parallel_steps_equal_the_same_parts_one_after_the_other() {
+    let workers = OptimConfig {
+        batch: 4,
+        workers: 2,
+        ..OPTIM
+    };
+    let (mut a, mut b) = twins();
+    (a.config, b.config) = (workers, workers);
+    let (mut da, mut db) = (pairs(5), pairs(5));
+    for _ in 0..2 {
+        let (ba, bb) = (da.next_batch(4).unwrap(), db.next_batch(4).unwrap());
+        let sa = a.step_on(&ba).unwrap();
+        let sb = b.step_parts(&bb, false).unwrap();
+        assert_eq!(sa, sb, "threads do not change the step");
+    }
+    assert_eq!(max_diff(&params(&a), &params(&b)), 0.0);
+
+    // The loss is the share-weighted sum of the parts' losses: here the mean of two halves,
+    // each measured alone by a one-worker trainer with the same weights.
+    let (mut c, _) = twins();
+    let mut d = pairs(9);
+    let batch = d.next_batch(4).unwrap();
+    let halves: Vec<f32> = batch
+        .split(2)
+        .iter()
+        .map(|h| c.loss_on(h).into_scalar())
+        .collect();
+    c.config = workers;
+    let s = c.step_on(&batch).unwrap();
+    let mean = (halves[0] + halves[1]) / 2.0;
+    assert!(
+        (s.loss - mean).abs() < 1e-5 * mean.abs(),
+        "{} vs {mean}",
+        s.loss
+    );
 }
 
 #[test]

@@ -72,6 +72,7 @@ impl TrainJob {
             learning_rate: o.learning_rate,
             weight_decay: o.weight_decay,
             match_weight: 1.0,
+            workers: 1,
         };
         let device = train_device(&engine).autodiff();
         let (trainer, started_from) = match engine.weights_bytes() {

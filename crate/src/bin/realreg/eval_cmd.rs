@@ -32,7 +32,7 @@ pub struct MethodArgs {
     /// icp | icp-plane | icp-multistart | fgr | ransac | teaser | ppf | bpnet
     #[arg(long)]
     method: String,
-    /// Refinement after the method: icp.
+    /// Refinement after the method: icp | icp-flips.
     #[arg(long)]
     refine: Option<String>,
     /// Network weights (bpnet; default: the bundled crate/weights/bpnet-small.rrw).
@@ -46,6 +46,9 @@ pub struct MethodArgs {
     /// Override the weights' selection: hard | ransac | weighted.
     #[arg(long)]
     selection: Option<String>,
+    /// Network input points, source,target (default: the weights' own).
+    #[arg(long)]
+    points: Option<String>,
 }
 
 impl MethodArgs {
@@ -64,6 +67,13 @@ impl MethodArgs {
         self.selection
             .as_deref()
             .map(crate::net_cmd::parse_selection)
+            .transpose()
+    }
+
+    fn points(&self) -> Result<Option<(usize, usize)>, String> {
+        self.points
+            .as_deref()
+            .map(realreg::register::cli::parse_points)
             .transpose()
     }
 
@@ -142,6 +152,7 @@ fn bop(a: &EvalBopArgs) -> Result<bool, String> {
         refine: a.m.refine()?,
         weights: a.m.weights.clone(),
         selection: a.m.selection()?,
+        points: a.m.points()?,
         seed: a.m.seed,
         min_target_points: a.paper_filter.then_some(a.min_points),
         min_visib_fract: a.paper_filter.then_some(a.min_visib),
@@ -184,7 +195,9 @@ fn run_pairs(m: &MethodArgs, pairs: &[TrainingPair], title: &str) -> Result<Pair
     let device = realreg::net::cpu();
     let prepare = net
         .as_ref()
-        .map(|n| n.config().input.prepare_config(m.seed));
+        .map(|n| realreg::register::cli::net_input(n.config().input, m.points()?))
+        .transpose()?
+        .map(|input| input.prepare_config(m.seed));
     let net_ref = match (&net, &prepare) {
         (Some(n), Some(p)) => Some(NetRef {
             net: n,

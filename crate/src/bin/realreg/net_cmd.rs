@@ -52,6 +52,11 @@ pub struct RecipeArgs {
     /// Pairs per batch.
     #[arg(long, default_value_t = 8)]
     batch: usize,
+    /// Data-parallel workers: the batch is cut into this many parts, each part's forward and
+    /// backward pass on its own thread, gradients summed; batch norm uses each part's
+    /// statistics (so the count is part of the recipe). 1: the whole batch at once.
+    #[arg(long, default_value_t = 2)]
+    workers: usize,
     /// Weight of labelled matches against bin labels in the NLL loss (1: the reference).
     #[arg(long, default_value_t = 3.0)]
     match_weight: f32,
@@ -153,6 +158,7 @@ impl RecipeArgs {
             learning_rate: lr,
             weight_decay,
             match_weight: self.match_weight,
+            workers: self.workers.max(1),
         }
     }
 }
@@ -189,6 +195,10 @@ pub struct TrainArgs {
     data: PathBuf,
     #[arg(long, default_value_t = 0)]
     seed: u64,
+    /// Start a new run from these weights (fresh optimiser) instead of fresh weights, e.g. to
+    /// fine-tune at other --points; ignored when --out holds a checkpoint (it resumes).
+    #[arg(long)]
+    init: Option<PathBuf>,
 }
 
 pub fn train(args: &TrainArgs) -> Result<bool, String> {
@@ -205,6 +215,7 @@ pub fn train(args: &TrainArgs) -> Result<bool, String> {
     cfg.log_every = args.log_every.max(1);
     cfg.time_limit_s = args.time_limit;
     cfg.seed = args.seed;
+    cfg.init = args.init.clone();
     let mut bar = crate::progress::Progress::new("train", cfg.iterations);
     let total = cfg.iterations;
     let last = run(&cfg, &mut |line| {

@@ -55,7 +55,11 @@ pub struct RegisterCliArgs {
     /// Override the weights' selection (bpnet): hard | ransac | weighted.
     #[arg(long)]
     selection: Option<String>,
-    /// Refinement after the method: icp.
+    /// Network input points, source,target (bpnet; default: the sizes its weights were
+    /// trained at, e.g. 256,192; the voxel scales with √(points)).
+    #[arg(long)]
+    points: Option<String>,
+    /// Refinement after the method: icp | icp-flips.
     #[arg(long)]
     refine: Option<String>,
     /// Where the camera is in the target's frame: origin | unknown | X,Y,Z (default: origin
@@ -119,6 +123,11 @@ pub fn register(args: &RegisterCliArgs) -> Result<bool, String> {
             .selection
             .as_deref()
             .map(crate::net_cmd::parse_selection)
+            .transpose()?,
+        points: args
+            .points
+            .as_deref()
+            .map(realreg::register::cli::parse_points)
             .transpose()?,
         viewpoint: args
             .viewpoint
