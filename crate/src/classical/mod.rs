@@ -1,9 +1,8 @@
 //! Classical registration: ICP (point-to-point, point-to-plane), FPFH features and
-//! correspondences, RANSAC, FGR, TEASER++, point-pair-feature voting, and coarse → fine chaining. Every method returns
-//! [`crate::registration::RegistrationResult`].
+//! correspondences, RANSAC, FGR, TEASER++, point-pair-feature voting. Every method returns
+//! [`crate::registration::RegistrationResult`]; coarse → fine is [`crate::register::refine`].
 
 pub mod bench;
-pub mod chain;
 pub mod correspondence;
 pub mod fgr;
 pub mod fpfh;

@@ -25,16 +25,6 @@ pub struct NetEstimate {
     pub prepared: PreparedPair,
 }
 
-/// Normalises the model into [-1, 1], centres and scales the target with the model's scale,
-/// voxel-downsamples both with one voxel size and subsamples to the configured sizes.
-pub fn prepare_for_net(
-    model: &PointCloud,
-    target: &PointCloud,
-    cfg: &PrepareConfig,
-) -> Result<PreparedPair, NetError> {
-    Ok(prepare_pair(model, target, cfg)?)
-}
-
 fn finish(prepared: PreparedPair, p: Prediction) -> NetEstimate {
     NetEstimate {
         camera_from_model: prepared.normalisation.to_original(&p.target_from_source),
@@ -49,7 +39,9 @@ fn finish(prepared: PreparedPair, p: Prediction) -> NetEstimate {
     }
 }
 
-/// [`prepare_for_net`], the forward pass, selection and Kabsch, and the pose in original
+/// [`prepare_pair`] (guidelines 1 and 5: the model normalised into [-1, 1], the target
+/// centred and scaled with the model's scale, both voxel-downsampled with one voxel size and
+/// subsampled to the configured sizes), the forward pass, selection and Kabsch, and the pose in original
 /// units (CPU device: synchronous readback).
 pub fn estimate(
     net: &Bpnet,
@@ -58,7 +50,7 @@ pub fn estimate(
     cfg: &PrepareConfig,
     device: &Device,
 ) -> Result<NetEstimate, NetError> {
-    let prepared = prepare_for_net(model, target, cfg)?;
+    let prepared = prepare_pair(model, target, cfg)?;
     let p = net.predict(&prepared.source.points, &prepared.target.points, device)?;
     Ok(finish(prepared, p))
 }
@@ -71,7 +63,7 @@ pub async fn estimate_async(
     cfg: &PrepareConfig,
     device: &Device,
 ) -> Result<NetEstimate, NetError> {
-    let prepared = prepare_for_net(model, target, cfg)?;
+    let prepared = prepare_pair(model, target, cfg)?;
     let p = net
         .predict_async(&prepared.source.points, &prepared.target.points, device)
         .await?;

@@ -240,9 +240,8 @@ impl Job {
         self.target_points = p.target.len();
         #[cfg(feature = "net")]
         {
-            let pair =
-                crate::net::register::prepare_for_net(&self.model, &self.target, &self.net_prepare)
-                    .map_err(super::error::net_error)?;
+            let pair = crate::prep::prepare_pair(&self.model, &self.target, &self.net_prepare)
+                .map_err(|e| super::error::net_error(e.into()))?;
             self.net_pair = Some(pair);
         }
         self.prepared = Some(p);
