@@ -17,6 +17,9 @@ use super::select::{
 /// Hard selection falls back to the most confident columns below this many matches.
 pub const MIN_MATCHES: usize = 16;
 
+/// Held while a network's parameters are drawn ([`Bpnet::new`], [`Bpnet::seeded`]).
+static INIT: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
 /// Pose hypotheses of RANSAC selection, the first included ([`Prediction::alternatives`]).
 pub const HYPOTHESES: usize = 4;
 
@@ -136,8 +139,23 @@ pub struct Prediction {
 }
 
 impl Bpnet {
-    /// Fresh weights (burn's default initialisers: PyTorch's for linear layers).
+    /// Fresh weights (burn's default initialisers: PyTorch's for linear layers), drawn from
+    /// the device's random stream.
     pub fn new(config: &BpnetConfig, device: &Device) -> Result<Self, NetError> {
+        let _one_at_a_time = INIT.lock().unwrap_or_else(|e| e.into_inner());
+        Self::init(config, device)
+    }
+
+    /// Fresh weights that are a function of `seed` alone: the device's stream is seeded and
+    /// drawn from while no other network in this process is being initialised (the stream is
+    /// per device, shared by every thread).
+    pub fn seeded(config: &BpnetConfig, device: &Device, seed: u64) -> Result<Self, NetError> {
+        let _one_at_a_time = INIT.lock().unwrap_or_else(|e| e.into_inner());
+        device.seed(seed);
+        Self::init(config, device)
+    }
+
+    fn init(config: &BpnetConfig, device: &Device) -> Result<Self, NetError> {
         config.validate().map_err(NetError::Config)?;
         Ok(Bpnet {
             embed: Dgcnn::new(config, device),

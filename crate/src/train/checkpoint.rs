@@ -1,9 +1,14 @@
 //! Checkpoints: the weights file, Adam's state and the loop state, written so that an
 //! interrupted save leaves the previous checkpoint intact.
 //!
-//! A checkpoint directory holds `weights.rrw` (a [`crate::net::weights`] file, loadable by
-//! `realreg register --weights`), `optim.bpk` (burn's optimiser record) and `state.json`
-//! ([`Checkpoint`]), written last: a checkpoint without a readable `state.json` is absent.
+//! A checkpoint directory holds `weights-<I>.rrw` (a [`crate::net::weights`] file, loadable by
+//! `realreg register --weights`), `optim-<I>.bpk` (burn's optimiser record) for the iteration
+//! `I` it was saved at, and `state.json` ([`Checkpoint`], naming `I`), each written to a
+//! temporary file and renamed. `state.json` is written after the two files it names, and the
+//! older generations are deleted only after it: a process killed at any moment leaves
+//! `state.json` naming a complete pair of files (the new one, or the one before), and a
+//! checkpoint without a readable `state.json` is absent. Checkpoints of earlier versions
+//! (`weights.rrw`, `optim.bpk`, no generation in `state.json`) still resume.
 
 use std::path::{Path, PathBuf};
 
@@ -22,6 +27,10 @@ pub struct Checkpoint {
     /// Free-form run metadata (seed, data).
     #[serde(default)]
     pub run: serde_json::Map<String, serde_json::Value>,
+    /// The iteration in the names of this checkpoint's weights and optimiser files
+    /// (`None`: the unnumbered names of earlier versions).
+    #[serde(default)]
+    pub generation: Option<usize>,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -63,18 +72,48 @@ impl Checkpoint {
         std::fs::create_dir_all(dir).map_err(io(dir))?;
         let mut notes = run.clone();
         notes.insert("iterations".into(), trainer.iteration.into());
-        let w = weights::to_bytes(&trainer.inference_net(), notes).map_err(|e| invalid(dir, e))?;
-        write_atomic(&dir.join("weights.rrw"), &w)?;
-        let o = trainer.optim.into_bytes().map_err(|e| invalid(dir, e))?;
-        write_atomic(&dir.join("optim.bpk"), &o)?;
         let state = Checkpoint {
             iteration: trainer.iteration,
             optim: trainer.config,
             elapsed_s,
             run,
+            generation: Some(trainer.iteration),
         };
+        let w = weights::to_bytes(&trainer.inference_net(), notes).map_err(|e| invalid(dir, e))?;
+        write_atomic(&state.weights_path(dir), &w)?;
+        let o = trainer.optim.into_bytes().map_err(|e| invalid(dir, e))?;
+        write_atomic(&state.optim_path(dir), &o)?;
         let json = serde_json::to_vec_pretty(&state).map_err(|e| invalid(dir, e))?;
-        write_atomic(&dir.join("state.json"), &json)
+        write_atomic(&dir.join("state.json"), &json)?;
+        // Only now are the older generations unreferenced.
+        let keep = [state.weights_path(dir), state.optim_path(dir)];
+        for entry in std::fs::read_dir(dir).map_err(io(dir))?.flatten() {
+            let path = entry.path();
+            let name = entry.file_name().to_string_lossy().into_owned();
+            let generational = (name.starts_with("weights") && name.ends_with(".rrw"))
+                || (name.starts_with("optim") && name.ends_with(".bpk"));
+            if generational && !keep.contains(&path) {
+                let _ = std::fs::remove_file(&path);
+            }
+        }
+        Ok(())
+    }
+
+    fn file(&self, dir: &Path, stem: &str, ext: &str) -> PathBuf {
+        match self.generation {
+            Some(g) => dir.join(format!("{stem}-{g}.{ext}")),
+            None => dir.join(format!("{stem}.{ext}")),
+        }
+    }
+
+    /// This checkpoint's weights file in `dir`.
+    pub fn weights_path(&self, dir: &Path) -> PathBuf {
+        self.file(dir, "weights", "rrw")
+    }
+
+    /// This checkpoint's optimiser record in `dir`.
+    pub fn optim_path(&self, dir: &Path) -> PathBuf {
+        self.file(dir, "optim", "bpk")
     }
 
     /// The checkpoint in `dir`, if there is one.
@@ -97,9 +136,9 @@ impl Checkpoint {
         let state = Self::read(dir)?.ok_or_else(|| invalid(dir, "no state.json"))?;
         let device = device.clone().autodiff();
         let (net, _) =
-            weights::load(&dir.join("weights.rrw"), None, &device).map_err(|e| invalid(dir, e))?;
+            weights::load(&state.weights_path(dir), None, &device).map_err(|e| invalid(dir, e))?;
         let mut trainer = Trainer::from_net(net, state.optim, device)?;
-        let optim_path = dir.join("optim.bpk");
+        let optim_path = state.optim_path(dir);
         let bytes = std::fs::read(&optim_path).map_err(io(&optim_path))?;
         let optim = std::mem::replace(&mut trainer.optim, burn::optim::AdamConfig::new().init());
         trainer.optim = optim

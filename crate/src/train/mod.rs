@@ -197,6 +197,22 @@ impl Trainer {
         Self::from_net(net, config, device)
     }
 
+    /// [`Trainer::new`] with weights that are a function of `seed` ([`Bpnet::seeded`]).
+    pub fn seeded(
+        net: &BpnetConfig,
+        config: OptimConfig,
+        device: &Device,
+        seed: u64,
+    ) -> Result<Self, TrainError> {
+        let device = if device.is_autodiff() {
+            device.clone()
+        } else {
+            device.clone().autodiff()
+        };
+        let net = Bpnet::seeded(net, &device, seed)?;
+        Self::from_net(net, config, device)
+    }
+
     /// Continue training `net`, whose parameters must already live on the autodiff `device`
     /// (build or load it there: moving parameters with `to_device` would make them outputs of
     /// a graph node that the first backward pass consumes).

@@ -116,8 +116,6 @@ pub fn run(cfg: &RunConfig, progress: &mut dyn FnMut(&Value)) -> Result<Option<V
         .map_err(|e| TrainError::Config(format!("cannot create {}: {e}", cfg.out.display())))?;
     let ckpt_dir = cfg.out.join("checkpoint");
     let device = cpu();
-    // Fresh weights are a function of the seed, so a resumed run can equal a straight one.
-    device.seed(cfg.seed);
     let (mut trainer, elapsed0) = match Checkpoint::read(&ckpt_dir)? {
         Some(_) => {
             let (mut t, state) = Checkpoint::resume(&ckpt_dir, &device)?;
@@ -140,7 +138,12 @@ pub fn run(cfg: &RunConfig, progress: &mut dyn FnMut(&Value)) -> Result<Option<V
         }
         None => match &cfg.init {
             Some(path) => (init_from(path, cfg, &device)?, 0.0),
-            None => (Trainer::new(&cfg.net, cfg.optim, &device)?, 0.0),
+            // Fresh weights are a function of the seed, so a resumed run can equal a
+            // straight one.
+            None => (
+                Trainer::seeded(&cfg.net, cfg.optim, &device, cfg.seed)?,
+                0.0,
+            ),
         },
     };
     let mut log = Log::open(&cfg.out.join("log.jsonl"))?;
@@ -221,7 +224,9 @@ pub fn run(cfg: &RunConfig, progress: &mut dyn FnMut(&Value)) -> Result<Option<V
             .is_some_and(|l| start.elapsed().as_secs_f64() >= l);
         if it % cfg.checkpoint_every == 0 || it == cfg.iterations || out_of_time {
             Checkpoint::save(&ckpt_dir, &trainer, elapsed, run_meta.clone())?;
-            let _ = std::fs::copy(ckpt_dir.join("weights.rrw"), cfg.out.join("weights.rrw"));
+            if let Ok(Some(c)) = Checkpoint::read(&ckpt_dir) {
+                let _ = std::fs::copy(c.weights_path(&ckpt_dir), cfg.out.join("weights.rrw"));
+            }
         }
         if it % cfg.validate_every == 0 || it == cfg.iterations {
             let t = Instant::now();

@@ -166,11 +166,62 @@ fn a_checkpoint_resumes_with_the_same_weights_and_optimiser_state() {
         "a fresh optimiser steps differently (so the resumed state mattered)"
     );
     // A corrupted optimiser state is an error naming the file, not a fresh optimiser.
-    std::fs::write(dir.join("optim.bpk"), b"broken").unwrap();
+    let optim = Checkpoint::read(&dir).unwrap().unwrap().optim_path(&dir);
+    std::fs::write(&optim, b"broken").unwrap();
     let err = Checkpoint::resume(&dir, &cpu())
         .err()
         .expect("broken state must fail");
-    assert!(err.to_string().contains("optim.bpk"), "{err}");
+    let name = optim.file_name().unwrap().to_string_lossy().into_owned();
+    assert!(err.to_string().contains(&name), "{err}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_save_interrupted_before_its_state_file_leaves_the_previous_checkpoint_whole() {
+    let dir = std::env::temp_dir().join(format!("realreg-ckpt-gen-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let mut data = pairs(6);
+    let mut t = Trainer::new(&tiny_config(), OPTIM, &cpu()).unwrap();
+    t.step(&mut data).unwrap();
+    Checkpoint::save(&dir, &t, 1.0, Default::default()).unwrap();
+    let first = params(&t);
+    t.step(&mut data).unwrap();
+    Checkpoint::save(&dir, &t, 2.0, Default::default()).unwrap();
+    let names = |dir: &std::path::Path| {
+        let mut v: Vec<String> = std::fs::read_dir(dir)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        v.sort();
+        v
+    };
+    assert_eq!(
+        names(&dir),
+        ["optim-2.bpk", "state.json", "weights-2.rrw"],
+        "the older generation is gone once the new state names the new files"
+    );
+    // A process killed after writing generation 3's files but before its state.json: the
+    // checkpoint is still generation 2, complete.
+    t.step(&mut data).unwrap();
+    let at_two = Checkpoint::read(&dir).unwrap().unwrap();
+    std::fs::copy(at_two.weights_path(&dir), dir.join("weights-3.rrw")).unwrap();
+    std::fs::write(dir.join("optim-3.bpk"), b"half written").unwrap();
+    let (resumed, state) = Checkpoint::resume(&dir, &cpu()).unwrap();
+    assert_eq!((state.iteration, resumed.iteration), (2, 2));
+    // Killed after state.json's temporary file but before its rename: the same.
+    std::fs::write(dir.join("state.tmp"), b"{\"iteration\": 3").unwrap();
+    assert_eq!(Checkpoint::read(&dir).unwrap().unwrap().iteration, 2);
+    assert!(max_diff(&params(&resumed), &first) > 0.0);
+    // A checkpoint of the earlier layout (unnumbered files, no generation) still resumes.
+    let legacy = dir.join("legacy");
+    std::fs::create_dir_all(&legacy).unwrap();
+    std::fs::copy(at_two.weights_path(&dir), legacy.join("weights.rrw")).unwrap();
+    std::fs::copy(at_two.optim_path(&dir), legacy.join("optim.bpk")).unwrap();
+    let mut old = serde_json::to_value(&at_two).unwrap();
+    old.as_object_mut().unwrap().remove("generation");
+    std::fs::write(legacy.join("state.json"), old.to_string()).unwrap();
+    let (back, _) = Checkpoint::resume(&legacy, &cpu()).unwrap();
+    assert_eq!(max_diff(&params(&back), &params(&resumed)), 0.0);
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -234,9 +285,20 @@ fn twenty_iterations_stopped_and_resumed_for_twenty_equal_forty_straight() {
             std::env::temp_dir().join(format!("realreg-resume-{}-{edges:?}", std::process::id()));
         let (a, b) = (base.join("straight"), base.join("resumed"));
         let _ = std::fs::remove_dir_all(&base);
-        run::run(&tiny_run(&a, 40, edges), &mut |_| {}).unwrap();
-        run::run(&tiny_run(&b, 20, edges), &mut |_| {}).unwrap();
-        run::run(&tiny_run(&b, 40, edges), &mut |_| {}).unwrap();
+        // Both runs start from one weights file: fresh weights come from the device's
+        // random stream, which the tests running beside this one draw from too.
+        std::fs::create_dir_all(&base).unwrap();
+        let init = base.join("init.rrw");
+        let cfg = tiny_run(&a, 40, edges);
+        let net = crate::net::Bpnet::new(&cfg.net, &cpu()).unwrap();
+        std::fs::write(&init, weights::to_bytes(&net, Default::default()).unwrap()).unwrap();
+        let from = |out: &std::path::Path, iterations| RunConfig {
+            init: Some(init.clone()),
+            ..tiny_run(out, iterations, edges)
+        };
+        run::run(&from(&a, 40), &mut |_| {}).unwrap();
+        run::run(&from(&b, 20), &mut |_| {}).unwrap();
+        run::run(&from(&b, 40), &mut |_| {}).unwrap();
         let (la, lb) = (step_losses(&a), step_losses(&b));
         assert_eq!(la.len(), 40);
         assert_eq!(
