@@ -133,12 +133,54 @@ pub struct Registered {
     pub target_points: usize,
     /// Preparation time in ms (0 without a clock).
     pub prepare_ms: f64,
+    /// [`confidence`] of the best pose.
+    pub confidence: f32,
 }
 
 impl Registered {
     /// The refined result when there is one, else the method's.
     pub fn best(&self) -> &RegistrationResult {
         self.refined.as_ref().unwrap_or(&self.result)
+    }
+
+    /// [`Registered::confidence`] below [`LOW_CONFIDENCE`]: a pose to check by eye.
+    pub fn low_confidence(&self) -> bool {
+        self.confidence < LOW_CONFIDENCE
+    }
+}
+
+/// Below this [`confidence`] a pose is flagged low-confidence. Set on held-out rendered pairs
+/// (BENCHMARKS.md "Confidence"), not on the LM-O frame.
+pub const LOW_CONFIDENCE: f32 = 0.25;
+
+/// How well `camera_from_model` explains the observation, in [0, 1]: the view score
+/// ([`crate::registration::view_score`], at one voxel) on the prepared clouds — the share
+/// of the model's camera-facing points with an observed point near them, times the share of
+/// observed points near the model. 0 when a cloud is empty.
+pub fn confidence(
+    p: &Prepared,
+    camera_from_model: &RigidTransform,
+    viewpoint: crate::camera::Viewpoint,
+) -> f32 {
+    let (Ok(mi), Ok(ti)) = (
+        crate::knn::KdIndex::build(&p.model.points),
+        crate::knn::KdIndex::build(&p.target.points),
+    ) else {
+        return 0.0;
+    };
+    let s = crate::registration::view_score(
+        &p.model,
+        &mi,
+        &p.target,
+        &ti,
+        camera_from_model,
+        p.voxel_size,
+        viewpoint.eye(),
+    );
+    if s.is_finite() {
+        s.clamp(0.0, 1.0)
+    } else {
+        0.0
     }
 }
 
@@ -351,7 +393,10 @@ pub fn register_with(
             Some(r)
         }
     };
+    let best = refined.as_ref().unwrap_or(&result);
+    let confidence = confidence(&p, &best.target_from_source, opts.viewpoint);
     Ok(Registered {
+        confidence,
         result,
         refined,
         voxel_size: p.voxel_size,

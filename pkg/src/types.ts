@@ -133,6 +133,14 @@ export interface RegistrationResult extends PoseResult {
   maxCorrespondenceDistance: number;
   modelPoints: number;
   targetPoints: number;
+  /**
+   * How well the final pose explains the observation, in [0, 1]: the share of the model's
+   * camera-facing points with an observed point within one voxel, times the share of observed
+   * points within one voxel of the model (the view score).
+   */
+  confidence: number;
+  /** `confidence` below the library's threshold (0.25): check this pose by eye. */
+  lowConfidence: boolean;
   /** BPNet: correspondences that went into Kabsch. */
   correspondences?: number;
   /**

@@ -32,6 +32,7 @@ test("ICP from a start 5° / 10 mm off GT lands within ADD-0.1d", async () => {
   assert.ok(a1 < 0.1 * o.diameter, `ADD ${a0.toFixed(2)} → ${a1.toFixed(2)} mm, threshold ${0.1 * o.diameter}`);
   assert.ok(a1 < 0.5 * a0, `ADD ${a0} → ${a1}`);
   assert.ok(r.fitness > 0.2 && r.fitness <= 1 && r.inliers > 100 && r.inlierRmse > 0 && r.inlierRmse < 20);
+  assert.ok(r.confidence > 0.25 && r.confidence <= 1 && r.lowConfidence === false, `confidence ${r.confidence}`);
   assert.equal(r.method, "icp");
   assert.equal(r.refine, null);
   assert.equal(r.voxelSize, 6);
@@ -43,6 +44,21 @@ test("ICP from a start 5° / 10 mm off GT lands within ADD-0.1d", async () => {
   const m = r.cameraFromModel;
   assert.deepEqual(r.translation, [m[12], m[13], m[14]]);
   assert.deepEqual(r.rotation, [m[0], m[4], m[8], m[1], m[5], m[9], m[2], m[6], m[10]]);
+});
+
+test("a pose that explains nothing of the observation is flagged low-confidence", async () => {
+  // The start moved two diameters sideways: ICP finds no target point within 20 mm and the
+  // pose explains none of the observation.
+  const far = Float32Array.from(start);
+  far[12] += 2 * o.diameter;
+  const r = await reg.register(o.mesh, o.points, {
+    method: "icp",
+    refine: "none",
+    initCameraFromModel: far,
+    voxelSize: 6,
+    maxCorrespondenceDistance: 20,
+  });
+  assert.ok(r.confidence < 0.25 && r.lowConfidence === true, `confidence ${r.confidence}`);
 });
 
 test("refinePose and ICP refinement after a method", async () => {

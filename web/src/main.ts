@@ -164,12 +164,14 @@ function showMatches() {
   state.view?.setMatches(on ? state.matches : null, state.pose);
 }
 
-function showResult(r: { cameraFromModel: Float32Array; rotation: number[]; translation: number[]; fitness: number; inliers: number; timingsMs: Record<string, number>; matches?: Float32Array }) {
+function showResult(r: { cameraFromModel: Float32Array; rotation: number[]; translation: number[]; fitness: number; inliers: number; confidence?: number; lowConfidence?: boolean; timingsMs: Record<string, number>; matches?: Float32Array }) {
   state.pose = r.cameraFromModel;
   state.matches = r.matches ?? null;
   state.view?.setAfter(r.cameraFromModel);
   showMatches();
   $("fitness").textContent = `${r.fitness.toFixed(3)} / ${r.inliers}`;
+  $("confidence").textContent = r.confidence === undefined ? "" :
+    `${r.confidence.toFixed(2)}${r.lowConfidence ? " — low: check this pose" : ""}`;
   $("timings").textContent = Object.entries(r.timingsMs).map(([k, v]) => `${k} ${v.toFixed(0)}`).join(", ");
   showPose(r.cameraFromModel);
 }

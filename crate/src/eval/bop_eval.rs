@@ -52,6 +52,9 @@ pub struct BopInstance {
     pub diameter: f32,
     pub add_ok: bool,
     pub time_ms: f64,
+    /// [`crate::register::Registered::confidence`] of the pose (0 for a failed
+    /// registration); the BOP CSV's `score`.
+    pub confidence: f32,
     /// BOP's VSD (τ = 0.05 … 0.5), MSSD (mm) and MSPD (px) ([`super::bop_errors`]), when
     /// the dataset's models_info lists the object.
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -210,6 +213,7 @@ pub fn eval_bop(
                     diameter: g["diameter"].as_f64().unwrap_or(f64::NAN) as f32,
                     add_ok: g["correct"].as_bool().unwrap_or(false),
                     time_ms: v["time_ms"].as_f64().unwrap_or(0.0),
+                    confidence: v["confidence"].as_f64().unwrap_or(0.0) as f32,
                     bop: None,
                     recall: Default::default(),
                     error: None,
@@ -228,6 +232,7 @@ pub fn eval_bop(
                 diameter: f32::NAN,
                 add_ok: false,
                 time_ms: 0.0,
+                confidence: 0.0,
                 bop: None,
                 recall: Default::default(),
                 error: Some(e),
@@ -332,8 +337,9 @@ fn instance_bop_errors(
     Ok(Some((errors, recall)))
 }
 
-/// The BOP challenge result CSV (`scene_id,im_id,obj_id,score,R,t,time`; R row-major and t
-/// space-separated; time in seconds, -1 when unknown). Failed instances are left out.
+/// The BOP challenge result CSV (`scene_id,im_id,obj_id,score,R,t,time`; score = the pose's
+/// confidence, R row-major and t space-separated; time in seconds). Failed instances are left
+/// out.
 pub fn bop_csv(eval: &BopEval) -> String {
     let mut s = String::from("scene_id,im_id,obj_id,score,R,t,time\n");
     let join = |v: &[f32]| {
@@ -344,10 +350,11 @@ pub fn bop_csv(eval: &BopEval) -> String {
     };
     for i in eval.instances.iter().filter(|i| i.error.is_none()) {
         s.push_str(&format!(
-            "{},{},{},1,{},{},{}\n",
+            "{},{},{},{},{},{},{}\n",
             i.scene_id,
             i.im_id,
             i.obj_id,
+            i.confidence,
             join(&i.cam_r_m2c),
             join(&i.cam_t_m2c),
             i.time_ms / 1e3
@@ -492,6 +499,8 @@ mod tests {
         let fields: Vec<&str> = lines[1].split(',').collect();
         assert_eq!(fields.len(), 7);
         assert_eq!(fields[4].split(' ').count(), 9);
+        let score: f32 = fields[3].parse().unwrap();
+        assert!((0.0..=1.0).contains(&score), "score = confidence: {score}");
         assert!(bop_table(&e).contains("ADD(-S)-0.1d:"));
     }
 

@@ -21,6 +21,8 @@ pub struct PairResult {
     pub trans_err: f32,
     /// Before refinement (the method's own pose).
     pub coarse_rot_err_deg: f32,
+    /// [`crate::register::Registered::confidence`] (0 on error).
+    pub confidence: f32,
     pub time_ms: f64,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub error: Option<String>,
@@ -78,6 +80,7 @@ pub fn eval_pairs(
                         r.result.target_from_source.rotation,
                         gt.rotation,
                     ),
+                    confidence: r.confidence,
                     time_ms,
                     error: None,
                 }
@@ -86,6 +89,7 @@ pub fn eval_pairs(
                 rot_err_deg: 180.0,
                 trans_err: f32::INFINITY,
                 coarse_rot_err_deg: 180.0,
+                confidence: 0.0,
                 time_ms,
                 error: Some(e.to_string()),
             },
@@ -165,6 +169,7 @@ mod tests {
             rot_err_deg: rot,
             trans_err: rot / 100.0,
             coarse_rot_err_deg: rot,
+            confidence: 0.5,
             time_ms: 1.0,
             error: None,
         };

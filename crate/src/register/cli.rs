@@ -190,6 +190,8 @@ pub fn run(args: &RegisterArgs, clock: &mut dyn FnMut() -> f64) -> Result<Value,
         "max_correspondence_distance".into(),
         json!(r.max_correspondence_distance),
     );
+    out.insert("confidence".into(), json!(r.confidence));
+    out.insert("low_confidence".into(), json!(r.low_confidence()));
     out.insert("model_points".into(), json!(r.model_points));
     out.insert("target_points".into(), json!(r.target_points));
     out.insert(

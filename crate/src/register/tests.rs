@@ -442,7 +442,17 @@ fn degenerate_inputs_give_typed_errors_or_finite_poses_for_every_method() {
                         "{name} × {method}: fitness {}",
                         b.fitness
                     );
-                    format!("pose, fitness {:.2}", b.fitness)
+                    // No degenerate observation can be the object: every pose is flagged.
+                    assert!(
+                        r.low_confidence(),
+                        "{name} × {method}: confidence {} was expected to be low",
+                        r.confidence
+                    );
+                    let flag = if r.low_confidence() { ", low" } else { "" };
+                    format!(
+                        "pose, fitness {:.2}, confidence {:.2}{flag}",
+                        b.fitness, r.confidence
+                    )
                 }
             };
             table.push_str(&format!(" {cell} |"));

@@ -59,6 +59,8 @@ pub struct Job {
     #[cfg(feature = "net")]
     net_pair: Option<crate::prep::PreparedPair>,
     coarse: Option<RegistrationResult>,
+    /// `register_with`'s confidence of the best pose (the one-stage path).
+    confidence: Option<f32>,
     /// The network's further hypotheses (camera_from_model), for `icp-flips`.
     alternatives: Vec<crate::transform::RigidTransform>,
     refined: Option<RegistrationResult>,
@@ -127,6 +129,7 @@ impl Job {
             #[cfg(feature = "net")]
             net_pair: None,
             coarse: None,
+            confidence: None,
             alternatives: Vec::new(),
             refined: None,
             correspondences: None,
@@ -227,6 +230,7 @@ impl Job {
         self.max_correspondence_distance = r.max_correspondence_distance;
         self.model_points = r.model_points;
         self.target_points = r.target_points;
+        self.confidence = Some(r.confidence);
         self.coarse = Some(r.result);
         self.refined = r.refined;
         Ok(())
@@ -313,6 +317,13 @@ impl Job {
         }
         let coarse = self.coarse.as_ref().ok_or_else(order)?;
         let best = self.refined.as_ref().unwrap_or(coarse);
+        let confidence = match (self.confidence, &self.prepared) {
+            (Some(c), _) => c,
+            (None, Some(p)) => {
+                crate::register::confidence(p, &best.target_from_source, self.opts.viewpoint)
+            }
+            (None, None) => 0.0,
+        };
         let t = &self.timings;
         let timings = Obj::new()
             .set("prepare", t.prepare)
@@ -337,6 +348,11 @@ impl Job {
             )
             .set("modelPoints", self.model_points as f64)
             .set("targetPoints", self.target_points as f64)
+            .set("confidence", confidence as f64)
+            .set(
+                "lowConfidence",
+                confidence < crate::register::LOW_CONFIDENCE,
+            )
             .set("timingsMs", timings);
         if let Some(c) = self.correspondences {
             o = o.set("correspondences", c as f64);
