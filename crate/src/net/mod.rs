@@ -18,6 +18,7 @@ pub mod fixture;
 pub mod invariant;
 pub mod loss;
 pub mod norm;
+pub mod procrustes;
 pub mod register;
 pub mod select;
 pub mod sinkhorn;

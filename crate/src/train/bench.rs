@@ -8,7 +8,7 @@ use std::time::Instant;
 use burn::optim::GradientsParams;
 use serde::Serialize;
 
-use super::{OptimConfig, TrainError, Trainer, batch_loss, batch_tensors};
+use super::{OptimConfig, TrainError, Trainer};
 use crate::net::{BpnetConfig, cpu};
 use crate::synth::{Corpus, PairConfig, PairGenerator};
 
@@ -77,8 +77,7 @@ pub fn bench_train(
     }
     for (i, batch) in batches.iter().enumerate().filter(|_| optim.workers <= 1) {
         let t = Instant::now();
-        let (input, labels) = batch_tensors(batch, trainer.net.config(), &trainer.device);
-        let loss = batch_loss(&trainer.net, input, labels);
+        let loss = super::loss_of(&trainer.net, &optim, batch, &trainer.device);
         let value: f32 = loss.clone().into_scalar();
         let t_fwd = t.elapsed().as_secs_f64();
         if !value.is_finite() {

@@ -53,6 +53,43 @@ pub struct OptimConfig {
     /// recipe. 1: the whole batch on the calling thread.
     #[serde(default = "default_workers")]
     pub workers: usize,
+    /// The training loss (default the paper's NLL on the matching map).
+    #[serde(default)]
+    pub loss: Loss,
+}
+
+/// What a step minimises.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Loss {
+    /// NLL on the matching probabilities against the ground-truth assignment (guideline 3).
+    #[default]
+    Nll,
+    /// DCP's "SVD + MSE": each source point's soft correspondence (the probability-weighted
+    /// mean of the target points, the bin left out) and its mass as weight, a differentiable
+    /// Procrustes ([`crate::net::procrustes`]), then `‖RᵀR_gt − I‖² + ‖t − t_gt‖²`. The
+    /// ablation the paper's guideline 3 argues against.
+    PoseMse,
+}
+
+impl Loss {
+    pub fn name(self) -> &'static str {
+        match self {
+            Loss::Nll => "nll",
+            Loss::PoseMse => "pose-mse",
+        }
+    }
+}
+
+impl std::str::FromStr for Loss {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "nll" => Ok(Loss::Nll),
+            "pose-mse" | "mse" => Ok(Loss::PoseMse),
+            other => Err(format!("loss {other:?}: expected nll or pose-mse")),
+        }
+    }
 }
 
 fn default_workers() -> usize {
@@ -71,6 +108,7 @@ impl Default for OptimConfig {
             weight_decay: 1e-4,
             match_weight: 1.0,
             workers: 1,
+            loss: Loss::Nll,
         }
     }
 }
@@ -153,10 +191,33 @@ pub fn batch_loss(net: &Bpnet, input: NetInput, labels: Tensor<3>) -> Tensor<1> 
     nll_loss(log_p, labels)
 }
 
-/// The training loss of `batch` (labelled matches weighted `match_weight`).
-fn loss_of(net: &Bpnet, match_weight: f32, batch: &Batch, device: &Device) -> Tensor<1> {
-    let (input, labels) = weighted_batch_tensors(batch, net.config(), match_weight, device);
-    batch_loss(net, input, labels)
+/// The training loss of `batch` ([`OptimConfig::loss`]; NLL with the labelled matches
+/// weighted `match_weight`).
+fn loss_of(net: &Bpnet, config: &OptimConfig, batch: &Batch, device: &Device) -> Tensor<1> {
+    let (input, labels) = weighted_batch_tensors(batch, net.config(), config.match_weight, device);
+    match config.loss {
+        Loss::Nll => batch_loss(net, input, labels),
+        Loss::PoseMse => pose_mse_batch_loss(net, input, batch, device),
+    }
+}
+
+/// [`Loss::PoseMse`] of a batch.
+pub fn pose_mse_batch_loss(
+    net: &Bpnet,
+    input: NetInput,
+    batch: &Batch,
+    device: &Device,
+) -> Tensor<1> {
+    let (b, n, m) = (batch.batch, batch.n, batch.m);
+    let source = input.source.clone();
+    let target = input.target.clone();
+    let p = net.forward(input).exp().slice([0..b, 0..n, 0..m]);
+    let mass = p.clone().sum_dim(2); // [B, N, 1]
+    let soft = p.matmul(target) / mass.clone().clamp_min(1e-9);
+    let (r, t) = crate::net::procrustes::procrustes(source, soft, mass.reshape([b, n]));
+    let r_gt = Tensor::<3>::from_data(TensorData::new(batch.rotation.clone(), [b, 3, 3]), device);
+    let t_gt = Tensor::<2>::from_data(TensorData::new(batch.translation.clone(), [b, 3]), device);
+    crate::net::procrustes::pose_mse_loss(r, t, r_gt, t_gt)
 }
 
 /// Maps every float parameter to a fresh autodiff leaf with the same id and value.
@@ -260,8 +321,7 @@ impl Trainer {
             // and holds a graph's lock through its whole backward pass.
             let net = this.net.clone().map(&mut FreshLeaves);
             let share = part.batch as f32 / total;
-            let loss =
-                loss_of(&net, this.config.match_weight, part, &this.device).mul_scalar(share);
+            let loss = loss_of(&net, &this.config, part, &this.device).mul_scalar(share);
             let value: f32 = loss.clone().into_scalar();
             (value, GradientsParams::from_grads(loss.backward(), &net))
         };
@@ -301,7 +361,7 @@ impl Trainer {
     }
 
     fn loss_on(&self, batch: &Batch) -> Tensor<1> {
-        loss_of(&self.net, self.config.match_weight, batch, &self.device)
+        loss_of(&self.net, &self.config, batch, &self.device)
     }
 
     /// The optimiser step with the gradients of `batch`'s loss, whose value is `value`.

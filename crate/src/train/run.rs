@@ -167,6 +167,8 @@ pub fn run(cfg: &RunConfig, progress: &mut dyn FnMut(&Value)) -> Result<Option<V
         "selection": format!("{:?}", trainer.net.config().selection),
         "preset": trainer.net.config().size.name(),
         "workers": cfg.optim.workers,
+        "loss": cfg.optim.loss.name(),
+        "matcher": format!("{:?}", trainer.net.config().matcher),
         "init": cfg.init.as_ref().map(|p| p.display().to_string()),
     })
     .as_object()

@@ -28,6 +28,7 @@ const OPTIM: OptimConfig = OptimConfig {
     weight_decay: 1e-4,
     match_weight: 1.0,
     workers: 1,
+    loss: Loss::Nll,
 };
 
 /// Two trainers with the same fresh weights (the second loaded from the first's file, as a
@@ -91,6 +92,27 @@ fn data_parallel_steps_equal_the_same_parts_one_after_the_other() {
         "{} vs {mean}",
         s.loss
     );
+}
+
+#[test]
+fn dcp_style_pose_mse_training_fits_one_batch() {
+    // DCP's head: row softmax, soft correspondences, differentiable Procrustes, MSE on (R, t).
+    let mut net = tiny_config();
+    net.matcher = crate::net::Matcher::Softmax;
+    let optim = OptimConfig {
+        loss: Loss::PoseMse,
+        learning_rate: 3e-3,
+        ..OPTIM
+    };
+    let mut t = Trainer::new(&net, optim, &cpu()).unwrap();
+    let batch = pairs(4).next_batch(2).unwrap();
+    let first = t.step_on(&batch).unwrap().loss;
+    let mut last = first;
+    for _ in 0..60 {
+        last = t.step_on(&batch).unwrap().loss;
+    }
+    assert!(first.is_finite() && last.is_finite());
+    assert!(last < 0.5 * first, "pose MSE {first} → {last}");
 }
 
 #[test]

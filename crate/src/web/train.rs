@@ -73,6 +73,7 @@ impl TrainJob {
             weight_decay: o.weight_decay,
             match_weight: 1.0,
             workers: 1,
+            loss: crate::train::Loss::Nll,
         };
         let device = train_device(&engine).autodiff();
         let (trainer, started_from) = match engine.weights_bytes() {

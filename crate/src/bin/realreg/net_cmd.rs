@@ -67,6 +67,13 @@ pub struct RecipeArgs {
     /// CPU threads (rayon); default: every core.
     #[arg(long)]
     threads: Option<usize>,
+    /// Matching: sinkhorn (BPNet: Sinkhorn with an outlier bin) | softmax (DCP's row softmax).
+    #[arg(long, default_value = "sinkhorn")]
+    matcher: String,
+    /// Training loss: nll (the paper's guideline 3) | pose-mse (DCP's SVD + MSE through a
+    /// differentiable Procrustes).
+    #[arg(long, default_value = "nll")]
+    loss: String,
 }
 
 impl RecipeArgs {
@@ -74,6 +81,11 @@ impl RecipeArgs {
     pub fn build(&self) -> Result<(BpnetConfig, PairConfig), String> {
         let mut net = BpnetConfig::preset(&self.size)
             .ok_or_else(|| format!("--size {:?}: expected small or reference", self.size))?;
+        net.matcher = match self.matcher.as_str() {
+            "sinkhorn" => Matcher::Sinkhorn,
+            "softmax" => Matcher::Softmax,
+            m => return Err(format!("--matcher {m:?}: expected sinkhorn or softmax")),
+        };
         net.bn = match self.bn.as_str() {
             "current" => BnMode::Current,
             "running" => BnMode::Running,
@@ -132,6 +144,8 @@ impl RecipeArgs {
             voxel_size: voxel,
         };
         net.validate()?;
+        // Checked here so that `optim` (called after `build`) can take it as parsed.
+        self.loss.parse::<realreg::train::Loss>()?;
         let pair = PairConfig {
             num_source: n,
             num_target: m,
@@ -159,6 +173,7 @@ impl RecipeArgs {
             weight_decay,
             match_weight: self.match_weight,
             workers: self.workers.max(1),
+            loss: self.loss.parse().unwrap_or_default(), // validated by `build`
         }
     }
 }
