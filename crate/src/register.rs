@@ -16,9 +16,12 @@
 //! `fgr`, `ransac` (FPFH with radius 5 voxels and 100 neighbours), `teaser` (FPFH mutual
 //! matches, noise bound = 1 voxel), `ppf` (point-pair-feature voting with its defaults,
 //! [`crate::classical::ppf`]; the model's table is built on its first registration and
-//! reused while the same prepared model comes back, [`crate::classical::ppf::cached_model`]). Global methods ignore `init`. The learned methods
-//! (`bpnet`, `dcp`, `prnet`, `idam`) answer [`RegisterError::MethodUnavailable`] until they
-//! land; nothing falls back silently to another method.
+//! reused while the same prepared model comes back, [`crate::classical::ppf::cached_model`]).
+//! Global methods ignore `init`. The learned methods run with a network
+//! ([`register_with`]): `bpnet` (Sinkhorn weights) and `dcp` (weights trained with the
+//! softmax matcher and the pose loss); without one, and for `prnet` and `idam` (not built
+//! yet), they answer [`RegisterError::MethodUnavailable`]; nothing falls back silently to
+//! another method.
 
 pub mod bop;
 // The CLI's library side: files, and network weights for `--method bpnet`.
@@ -374,7 +377,7 @@ pub fn register_with(
     let t1 = clock();
     let (mut result, alternatives) = match (opts.method, net) {
         #[cfg(feature = "net")]
-        (Method::Bpnet, Some(n)) => dispatch::run_net(model, target, &p, n)?,
+        (m @ (Method::Bpnet | Method::Dcp), Some(n)) => dispatch::run_net(model, target, &p, n, m)?,
         _ => (dispatch::run(&p, opts)?, Vec::new()),
     };
     let t2 = clock();

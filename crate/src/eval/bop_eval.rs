@@ -261,7 +261,7 @@ pub fn eval_bop(
     rot.sort_by(f32::total_cmp);
     let mut times: Vec<f64> = instances.iter().map(|i| i.time_ms).collect();
     times.sort_by(f64::total_cmp);
-    let weights = (cfg.method == Method::Bpnet).then(|| {
+    let weights = matches!(cfg.method, Method::Bpnet | Method::Dcp).then(|| {
         cfg.weights
             .clone()
             .unwrap_or_else(crate::net::weights::default_path)

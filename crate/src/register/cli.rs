@@ -217,10 +217,19 @@ pub fn run(args: &RegisterArgs, clock: &mut dyn FnMut() -> f64) -> Result<Value,
 
 /// The network of a learned method, with the path it came from.
 fn load_net(args: &RegisterArgs) -> Result<Option<(crate::net::Bpnet, PathBuf)>, String> {
-    if args.method != Method::Bpnet {
-        return Ok(None);
+    match args.method {
+        Method::Bpnet => load_network(args.weights.as_deref(), args.selection).map(Some),
+        Method::Dcp => match &args.weights {
+            Some(w) => load_network(Some(w), args.selection).map(Some),
+            None => Err(
+                "--method dcp needs --weights: no DCP weights ship (train them with \
+                         realreg train --edge xyz --matcher softmax --loss pose-mse --bn running \
+                         --selection weighted)"
+                    .to_owned(),
+            ),
+        },
+        _ => Ok(None),
     }
-    load_network(args.weights.as_deref(), args.selection).map(Some)
 }
 
 /// The network of `weights` (default: the bundled [`crate::net::weights::default_path`]) on

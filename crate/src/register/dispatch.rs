@@ -114,9 +114,15 @@ pub(super) fn run(
                      loaded network)"
                 .to_owned(),
         }),
-        m @ (Method::Dcp | Method::Prnet | Method::Idam) => Err(RegisterError::MethodUnavailable {
+        Method::Dcp => Err(RegisterError::MethodUnavailable {
+            method: Method::Dcp,
+            reason: "no DCP weights ship: train them (realreg train --edge xyz --matcher softmax \
+                     --loss pose-mse --bn running --selection weighted) and pass --weights"
+                .to_owned(),
+        }),
+        m @ (Method::Prnet | Method::Idam) => Err(RegisterError::MethodUnavailable {
             method: m,
-            reason: "the learned baselines come with a later issue".to_owned(),
+            reason: "the learned baselines PRNet and IDAM come with a later issue".to_owned(),
         }),
     }
 }
@@ -199,11 +205,21 @@ pub(super) fn run_net(
     target: &crate::cloud::PointCloud,
     p: &Prepared,
     n: super::NetRef<'_>,
+    method: Method,
 ) -> Result<(RegistrationResult, Vec<RigidTransform>), RegisterError> {
+    let softmax = n.net.config().matcher == crate::net::Matcher::Softmax;
+    if method == Method::Dcp && !softmax {
+        return Err(RegisterError::MethodUnavailable {
+            method,
+            reason: "these weights are a Sinkhorn (BPNet) network; dcp runs weights trained \
+                     with --matcher softmax --loss pose-mse"
+                .to_owned(),
+        });
+    }
     let est =
         crate::net::register::estimate(n.net, model, target, n.prepare, n.device).map_err(|e| {
             RegisterError::Net {
-                method: Method::Bpnet,
+                method,
                 message: e.to_string(),
             }
         })?;

@@ -486,3 +486,49 @@ fn a_scene_in_metres_against_a_model_in_millimetres_is_named_a_unit_mismatch() {
     ));
     assert!(register(&model, &target, &RegisterOptions::default()).is_ok());
 }
+
+#[cfg(feature = "net")]
+#[test]
+fn dcp_runs_softmax_weights_and_refuses_sinkhorn_ones() {
+    let cloud = PointCloud::new(
+        (0..200)
+            .map(|i| {
+                let f = i as f32;
+                Vec3::new((f * 0.7).sin(), (f * 1.3).cos(), (f * 0.37).sin() * 0.8)
+            })
+            .collect(),
+    );
+    let device = crate::net::cpu();
+    let prepare = crate::prep::PrepareConfig {
+        voxel_size: 0.1,
+        num_source: 48,
+        num_target: 32,
+        seed: 0,
+    };
+    let opts = RegisterOptions {
+        method: Method::Dcp,
+        voxel_size: Some(0.05),
+        ..Default::default()
+    };
+    let mut softmax = crate::net::fixture::tiny_config();
+    softmax.matcher = crate::net::Matcher::Softmax;
+    softmax.selection = crate::net::Selection::Weighted;
+    let dcp = crate::net::Bpnet::new(&softmax, &device).unwrap();
+    let n = NetRef {
+        net: &dcp,
+        device: &device,
+        prepare: &prepare,
+    };
+    let r = register_with(&cloud, &cloud, &opts, Some(n), &mut || 0.0).unwrap();
+    let pose = r.best().target_from_source;
+    assert!(pose.rotation.is_finite() && pose.translation.is_finite());
+    let bpnet = crate::net::Bpnet::new(&crate::net::fixture::tiny_config(), &device).unwrap();
+    let n = NetRef { net: &bpnet, ..n };
+    match register_with(&cloud, &cloud, &opts, Some(n), &mut || 0.0) {
+        Err(RegisterError::MethodUnavailable { method, reason }) => {
+            assert_eq!(method, Method::Dcp);
+            assert!(reason.contains("softmax"), "{reason}");
+        }
+        other => panic!("{other:?}"),
+    }
+}

@@ -84,8 +84,13 @@ impl MethodArgs {
     }
 
     fn load_net(&self) -> Result<Option<Bpnet>, String> {
-        if self.method()? != Method::Bpnet {
-            return Ok(None);
+        match self.method()? {
+            Method::Bpnet => {}
+            Method::Dcp if self.weights.is_none() => {
+                return Err("--method dcp needs --weights (no DCP weights ship)".to_owned());
+            }
+            Method::Dcp => {}
+            _ => return Ok(None),
         }
         let path = self.weights_path();
         Ok(Some(load_network(Some(&path), self.selection()?)?.0))
