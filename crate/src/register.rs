@@ -117,8 +117,12 @@ pub enum RegisterError {
     #[error(transparent)]
     Ppf(#[from] PpfError),
     /// The learned method failed (preparation, forward pass, or too few selected matches).
-    #[error("{method}: {message}")]
-    Net { method: Method, message: String },
+    #[cfg(feature = "net")]
+    #[error("{method}: {source}")]
+    Net {
+        method: Method,
+        source: crate::net::NetError,
+    },
 }
 
 /// What [`register`] found.

@@ -33,7 +33,7 @@ pub use weights::{WeightsError, WeightsHeader};
 
 use crate::kabsch::KabschError;
 
-#[derive(Debug, thiserror::Error)]
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum NetError {
     #[error("invalid network configuration: {0}")]
     Config(String),

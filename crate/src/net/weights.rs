@@ -36,7 +36,7 @@ pub struct WeightsHeader {
     pub notes: serde_json::Map<String, serde_json::Value>,
 }
 
-#[derive(Debug, thiserror::Error)]
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum WeightsError {
     #[error("not a realreg weights file (missing the RRWEIGHT magic)")]
     BadMagic,

@@ -216,13 +216,8 @@ pub(super) fn run_net(
                 .to_owned(),
         });
     }
-    let est =
-        crate::net::register::estimate(n.net, model, target, n.prepare, n.device).map_err(|e| {
-            RegisterError::Net {
-                method,
-                message: e.to_string(),
-            }
-        })?;
+    let est = crate::net::register::estimate(n.net, model, target, n.prepare, n.device)
+        .map_err(|source| RegisterError::Net { method, source })?;
     Ok((net_result(p, est.camera_from_model), est.alternatives))
 }
 

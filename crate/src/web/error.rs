@@ -104,21 +104,27 @@ pub fn register_error(e: crate::register::RegisterError) -> WebError {
             | crate::prep::PrepError::BadVoxelSize(_) => Code::InvalidInput,
             _ => Code::RegistrationFailed,
         },
+        #[cfg(feature = "net")]
+        E::Net { source, .. } => net_code(source),
         _ => Code::RegistrationFailed,
     };
     WebError::new(code, e.to_string())
 }
 
 #[cfg(feature = "net")]
-pub fn net_error(e: crate::net::NetError) -> WebError {
+fn net_code(e: &crate::net::NetError) -> Code {
     use crate::net::NetError as E;
-    let code = match &e {
+    match e {
         E::NonFinite => Code::InvalidInput,
         E::Weights(_) => Code::WeightsInvalid,
         E::Readback(_) | E::Config(_) => Code::Internal,
         _ => Code::RegistrationFailed,
-    };
-    WebError::new(code, format!("bpnet: {e}"))
+    }
+}
+
+#[cfg(feature = "net")]
+pub fn net_error(e: crate::net::NetError) -> WebError {
+    WebError::new(net_code(&e), format!("bpnet: {e}"))
 }
 
 #[cfg(feature = "net")]
