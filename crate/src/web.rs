@@ -30,6 +30,23 @@ use convert::{Obj, points};
 use error::{Code, WebError, format_error, with};
 use image::{back_project, depth_image, intrinsics, mesh_of};
 
+/// The most points (and pairs per fine-tuning batch) the network takes from JS: a bound that
+/// keeps one forward pass within a browser tab's memory.
+pub const MAX_NET_POINTS: usize = 4096;
+
+/// [`WebError`] (INVALID_INPUT) naming the first option above [`MAX_NET_POINTS`].
+fn at_most_net_points(options: &[(&str, Option<usize>)]) -> Result<(), WebError> {
+    match options
+        .iter()
+        .find(|(_, v)| v.is_some_and(|v| v > MAX_NET_POINTS))
+    {
+        Some((name, _)) => Err(WebError::invalid(format!(
+            "{name} must be at most {MAX_NET_POINTS}"
+        ))),
+        None => Ok(()),
+    }
+}
+
 #[wasm_bindgen(start)]
 fn start() {
     console_error_panic_hook::set_once();
@@ -483,11 +500,7 @@ impl WasmRegistrar {
         let init = init
             .map(|m| convert::pose(&m, "initCameraFromModel"))
             .transpose()?;
-        for (name, v) in [("numSource", o.num_source), ("numTarget", o.num_target)] {
-            if v.is_some_and(|v| v > 4096) {
-                return Err(WebError::invalid(format!("{name} must be at most 4096")).into());
-            }
-        }
+        at_most_net_points(&[("numSource", o.num_source), ("numTarget", o.num_target)])?;
         let opts = crate::register::RegisterOptions {
             method,
             refine,
@@ -522,9 +535,9 @@ impl WasmRegistrar {
             let s = points(&source, "source")?;
             let t = points(&target, "target")?;
             for (what, n) in [("source", s.len()), ("target", t.len())] {
-                if !(3..=4096).contains(&n) {
+                if !(3..=MAX_NET_POINTS).contains(&n) {
                     return Err(WebError::invalid(format!(
-                        "{what} has {n} points; the network takes 3 to 4096"
+                        "{what} has {n} points; the network takes 3 to {MAX_NET_POINTS}"
                     ))
                     .into());
                 }
@@ -558,15 +571,11 @@ impl WasmRegistrar {
         options: RawTrainOptions,
     ) -> Result<WasmTrainer, JsValue> {
         let o: options::TrainOpts = options::parse(options.into(), "trainer")?;
-        for (name, v) in [
+        at_most_net_points(&[
             ("numSource", o.num_source),
             ("numTarget", o.num_target),
             ("batch", Some(o.batch)),
-        ] {
-            if v.is_some_and(|v| v > 4096) {
-                return Err(WebError::invalid(format!("{name} must be at most 4096")).into());
-            }
-        }
+        ])?;
         let mesh = mesh_of(vertices, triangles)?;
         let job = train::TrainJob::new(self.engine.clone(), mesh, o)?;
         Ok(WasmTrainer {
