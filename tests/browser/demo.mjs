@@ -73,12 +73,14 @@ try {
   await page.goto(url);
   await waitStatus(/^(ready|error)$/, 300_000);
   check((await status()) === "ready", `the page starts (status ${await status()}: ${await text("error-message")})`);
-  // WebGPU, or WebGL2 with the reason on the page when the WebGPU device is lost (headless
-  // Chromium's SwiftShader adapter loses it within a second: the view then falls back).
+  // three.js renders with WebGPU. Headless Chromium's SwiftShader adapter renders but cannot
+  // present to a WebGPU canvas, so there the view draws offscreen and copies each frame
+  // (presentation "readback", said on the page); on a real GPU it presents directly.
   const renderer = await page.evaluate(() => window.__renderer);
+  const presentation = await page.evaluate(() => window.__presentation);
   const note = await page.textContent("#renderer-note");
-  check(renderer === "webgpu" || (renderer === "webgl2" && /device was lost/.test(note)),
-    `three.js renders with WebGPU, or says why not (${renderer}: ${note})`);
+  check(renderer === "webgpu" && (presentation === "canvas" || /copied to the page/.test(note)),
+    `three.js renders with WebGPU (${renderer}, ${presentation}: ${note})`);
   // The view is not black: the observed points of the default sample are drawn.
   await page.waitForTimeout(500);
   const lit = await page.evaluate(() => window.__litPixels());

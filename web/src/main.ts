@@ -465,11 +465,14 @@ async function main() {
   }
   await init();
   state.view = await View.create($("three"));
-  $("renderer-note").textContent = state.view.isWebGPU
-    ? "renderer: WebGPU"
-    : `renderer: WebGL2 (${View.fallbackReason ?? "WebGPU is unavailable"})`;
+  $("renderer-note").textContent = !state.view.isWebGPU
+    ? `renderer: WebGL2 (${View.fallbackReason ?? "WebGPU is unavailable"})`
+    : View.presentation === "readback"
+      ? `renderer: WebGPU, drawing offscreen; each frame is copied to the page (this browser's WebGPU canvas cannot present: ${View.fallbackReason})`
+      : "renderer: WebGPU";
   (window as unknown as { __renderer: string }).__renderer = state.view.isWebGPU ? "webgpu" : "webgl2";
-  (window as unknown as { __litPixels: () => number }).__litPixels = () => state.view?.litPixels() ?? 0;
+  (window as unknown as { __presentation: string }).__presentation = View.presentation;
+  (window as unknown as { __litPixels: () => Promise<number> }).__litPixels = async () => (await state.view?.litPixels()) ?? 0;
   bindFiles();
   $("load-sample").addEventListener("click", () => loadSample(Number(sel.value)).catch((e) => { console.error(e?.stack ?? e); $("error-message").textContent = describe(e); setStatus("error"); }));
   sel.addEventListener("change", () => $("load-sample").click());

@@ -29,9 +29,25 @@ export class View {
   private matches: THREE.LineSegments | null = null;
   private static matchMaterial = new THREE.LineBasicMaterial({ color: 0x7cff8a, transparent: true, opacity: 0.8 });
   private onGizmo: ((cameraFromModel: Float32Array) => void) | null = null;
+  /** The element drawn into and listening to the pointer: the renderer's canvas, or — when
+   * WebGPU renders offscreen — a 2D canvas each frame is copied into. */
+  private surface: HTMLCanvasElement;
+  /** Readback presentation: the render target WebGPU draws into and the 2D context shown. */
+  private readback: { target: THREE.RenderTarget; ctx: CanvasRenderingContext2D } | null = null;
 
-  private constructor(private el: HTMLElement, renderer: THREE.WebGPURenderer) {
+  private constructor(private el: HTMLElement, renderer: THREE.WebGPURenderer, offscreen: boolean) {
     this.renderer = renderer;
+    this.surface = renderer.domElement;
+    if (offscreen) {
+      const canvas = document.createElement("canvas");
+      const ctx = canvas.getContext("2d");
+      if (ctx) {
+        const target = new THREE.RenderTarget(1, 1);
+        this.surface = canvas;
+        this.readback = { target, ctx };
+      }
+    }
+    el.appendChild(this.surface);
     this.camera = new THREE.PerspectiveCamera(45, 1, 1, 10000);
     this.root.rotation.x = Math.PI;
     this.scene.add(this.root);
@@ -40,8 +56,8 @@ export class View {
     const sun = new THREE.DirectionalLight(0xffffff, 1.5);
     sun.position.set(0, 0, 1);
     this.scene.add(sun);
-    this.controls = new OrbitControls(this.camera, renderer.domElement);
-    this.gizmo = new TransformControls(this.camera, renderer.domElement);
+    this.controls = new OrbitControls(this.camera, this.surface);
+    this.gizmo = new TransformControls(this.camera, this.surface);
     this.gizmo.setSize(0.8);
     this.gizmo.addEventListener("dragging-changed", (e: { value: unknown }) => {
       this.controls.enabled = !e.value;
@@ -75,14 +91,57 @@ export class View {
     this.pending = true;
     requestAnimationFrame(() => {
       this.pending = false;
-      this.renderer.render(this.scene, this.camera);
+      void this.draw();
     });
   }
 
+  /** Linear 8-bit → sRGB 8-bit. */
+  private static toSrgb = Uint8Array.from({ length: 256 }, (_, i) => {
+    const c = i / 255;
+    const s = c <= 0.0031308 ? 12.92 * c : 1.055 * Math.pow(c, 1 / 2.4) - 0.055;
+    return Math.round(255 * s);
+  });
+
+  private drawing: Promise<void> | null = null;
+  private redraw = false;
+
+  /** One frame: on the canvas, or into the render target and copied to the 2D canvas (one
+   * copy in flight at a time; a request meanwhile draws once more after it). */
+  private async draw(): Promise<void> {
+    const rb = this.readback;
+    if (!rb) {
+      this.renderer.render(this.scene, this.camera);
+      return;
+    }
+    if (this.drawing) {
+      this.redraw = true;
+      return this.drawing;
+    }
+    this.drawing = (async () => {
+      do {
+        this.redraw = false;
+        const { width: w, height: h } = rb.target;
+        this.renderer.setRenderTarget(rb.target);
+        this.renderer.render(this.scene, this.camera);
+        this.renderer.setRenderTarget(null);
+        const px = (await this.renderer.readRenderTargetPixelsAsync(rb.target, 0, 0, w, h)) as Uint8Array;
+        // A render target holds linear colour; the canvas shows sRGB.
+        const rgba = new Uint8ClampedArray(w * h * 4);
+        for (let i = 0; i < rgba.length; i++) rgba[i] = (i & 3) === 3 ? px[i] : View.toSrgb[px[i]];
+        rb.ctx.putImageData(new ImageData(rgba, w, h), 0, 0);
+      } while (this.redraw);
+    })();
+    try {
+      await this.drawing;
+    } finally {
+      this.drawing = null;
+    }
+  }
+
   /** Renders now and counts the pixels in the observed points' colour (for tests). */
-  litPixels(): number {
-    this.renderer.render(this.scene, this.camera);
-    const c = this.renderer.domElement;
+  async litPixels(): Promise<number> {
+    await this.draw();
+    const c = this.surface;
     const copy = Object.assign(document.createElement("canvas"), { width: c.width, height: c.height });
     const g = copy.getContext("2d");
     if (!g) return 0;
@@ -96,14 +155,60 @@ export class View {
   /** Why the view runs on WebGL2 although WebGPU exists (null: it does not, or it runs on WebGPU). */
   static fallbackReason: string | null = null;
 
+  /** How frames reach the page: "canvas" (WebGPU or WebGL2 presenting to their canvas) or
+   * "readback" (WebGPU renders offscreen and each frame is copied into a 2D canvas). */
+  static presentation: "canvas" | "readback" = "canvas";
+
   static async create(el: HTMLElement): Promise<View> {
     let renderer = await View.checkedWebGPU();
+    let offscreen = false;
+    if (!renderer && View.fallbackReason) {
+      renderer = await View.checkedOffscreenWebGPU();
+      offscreen = renderer !== null;
+      if (offscreen) View.presentation = "readback";
+    }
     if (!renderer) {
       renderer = new THREE.WebGPURenderer({ antialias: true, forceWebGL: true });
       await renderer.init();
     }
-    el.appendChild(renderer.domElement);
-    return new View(el, renderer);
+    return new View(el, renderer, offscreen);
+  }
+
+  /**
+   * A fresh WebGPURenderer that draws into a render target and reads it back, or null when
+   * that fails too. Headless Chromium's SwiftShader adapter renders and reads textures but
+   * cannot present to a WebGPU canvas ("A valid external Instance reference no longer
+   * exists" on the canvas texture): there the view stays on WebGPU and copies each frame.
+   */
+  private static async checkedOffscreenWebGPU(): Promise<THREE.WebGPURenderer | null> {
+    const renderer = new THREE.WebGPURenderer({ antialias: true });
+    try {
+      await renderer.init();
+      const backend = renderer.backend as { isWebGPUBackend?: boolean; device?: GPUDevice };
+      const device = backend.device;
+      if (!backend.isWebGPUBackend || !device) return null;
+      let lost: string | null = null;
+      device.lost.then((info) => (lost = `${info.reason}: ${info.message}`));
+      const target = new THREE.RenderTarget(8, 8);
+      const scene = new THREE.Scene();
+      scene.background = new THREE.Color(0xff8000);
+      const camera = new THREE.PerspectiveCamera(45, 1, 0.1, 10);
+      renderer.setRenderTarget(target);
+      renderer.render(scene, camera);
+      renderer.setRenderTarget(null);
+      const px = (await renderer.readRenderTargetPixelsAsync(target, 0, 0, 8, 8)) as Uint8Array;
+      target.dispose();
+      if (lost || px[0] < 200 || px[2] > 60) {
+        View.fallbackReason += `; offscreen WebGPU failed too (${lost ?? `read ${Array.from(px.slice(0, 4))}`})`;
+        renderer.dispose();
+        return null;
+      }
+      return renderer;
+    } catch (e) {
+      View.fallbackReason += `; offscreen WebGPU failed too (${String((e as Error)?.message ?? e)})`;
+      renderer.dispose();
+      return null;
+    }
   }
 
   /**
@@ -151,8 +256,13 @@ export class View {
     const w = Math.max(this.el.clientWidth, 1);
     const h = Math.max(this.el.clientHeight, 1);
     this.renderer.setSize(w, h, false);
-    this.renderer.domElement.style.width = "100%";
-    this.renderer.domElement.style.height = "100%";
+    if (this.readback) {
+      this.readback.target.setSize(w, h);
+      this.surface.width = w;
+      this.surface.height = h;
+    }
+    this.surface.style.width = "100%";
+    this.surface.style.height = "100%";
     this.camera.aspect = w / h;
     this.camera.updateProjectionMatrix();
     this.requestRender();
