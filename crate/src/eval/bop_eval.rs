@@ -262,9 +262,14 @@ pub fn eval_bop(
     let mut times: Vec<f64> = instances.iter().map(|i| i.time_ms).collect();
     times.sort_by(f64::total_cmp);
     let weights = matches!(cfg.method, Method::Bpnet | Method::Dcp).then(|| {
+        let bundled = if cfg.method == Method::Dcp {
+            crate::net::weights::default_dcp_path
+        } else {
+            crate::net::weights::default_path
+        };
         cfg.weights
             .clone()
-            .unwrap_or_else(crate::net::weights::default_path)
+            .unwrap_or_else(bundled)
             .display()
             .to_string()
     });

@@ -254,6 +254,13 @@ pub fn default_path() -> std::path::PathBuf {
     }
 }
 
+/// The bundled DCP(v2)-style baseline: `crate/weights/dcp-small.rrw` of this source tree
+/// (softmax matcher, trained with the pose MSE loss at 45°; `crate/weights/MODEL_CARD.md`).
+#[cfg(not(target_arch = "wasm32"))]
+pub fn default_dcp_path() -> std::path::PathBuf {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("weights/dcp-small.rrw")
+}
+
 /// [`from_bytes`] on a file.
 #[cfg(not(target_arch = "wasm32"))]
 pub fn load(

@@ -219,15 +219,13 @@ pub fn run(args: &RegisterArgs, clock: &mut dyn FnMut() -> f64) -> Result<Value,
 fn load_net(args: &RegisterArgs) -> Result<Option<(crate::net::Bpnet, PathBuf)>, String> {
     match args.method {
         Method::Bpnet => load_network(args.weights.as_deref(), args.selection).map(Some),
-        Method::Dcp => match &args.weights {
-            Some(w) => load_network(Some(w), args.selection).map(Some),
-            None => Err(
-                "--method dcp needs --weights: no DCP weights ship (train them with \
-                         realreg train --edge xyz --matcher softmax --loss pose-mse --bn running \
-                         --selection weighted)"
-                    .to_owned(),
-            ),
-        },
+        Method::Dcp => {
+            let path = args
+                .weights
+                .clone()
+                .unwrap_or_else(crate::net::weights::default_dcp_path);
+            load_network(Some(&path), args.selection).map(Some)
+        }
         _ => Ok(None),
     }
 }

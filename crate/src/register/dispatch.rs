@@ -116,8 +116,8 @@ pub(super) fn run(
         }),
         Method::Dcp => Err(RegisterError::MethodUnavailable {
             method: Method::Dcp,
-            reason: "no DCP weights ship: train them (realreg train --edge xyz --matcher softmax \
-                     --loss pose-mse --bn running --selection weighted) and pass --weights"
+            reason: "it needs DCP network weights (CLI: the bundled crate/weights/dcp-small.rrw \
+                     or --weights; library: register_with and a loaded network)"
                 .to_owned(),
         }),
         m @ (Method::Prnet | Method::Idam) => Err(RegisterError::MethodUnavailable {

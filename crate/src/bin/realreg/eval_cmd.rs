@@ -35,7 +35,8 @@ pub struct MethodArgs {
     /// Refinement after the method: icp | icp-flips.
     #[arg(long)]
     refine: Option<String>,
-    /// Network weights (bpnet; default: the bundled crate/weights/bpnet-small.rrw).
+    /// Network weights (bpnet, dcp; default: the bundled crate/weights/bpnet-small.rrw, for dcp
+    /// crate/weights/dcp-small.rrw).
     #[arg(long)]
     weights: Option<PathBuf>,
     #[arg(long, default_value_t = 0)]
@@ -78,19 +79,16 @@ impl MethodArgs {
     }
 
     fn weights_path(&self) -> PathBuf {
-        self.weights
-            .clone()
-            .unwrap_or_else(realreg::net::weights::default_path)
+        let bundled = match self.method.parse() {
+            Ok(Method::Dcp) => realreg::net::weights::default_dcp_path,
+            _ => realreg::net::weights::default_path,
+        };
+        self.weights.clone().unwrap_or_else(bundled)
     }
 
     fn load_net(&self) -> Result<Option<Bpnet>, String> {
-        match self.method()? {
-            Method::Bpnet => {}
-            Method::Dcp if self.weights.is_none() => {
-                return Err("--method dcp needs --weights (no DCP weights ship)".to_owned());
-            }
-            Method::Dcp => {}
-            _ => return Ok(None),
+        if !matches!(self.method()?, Method::Bpnet | Method::Dcp) {
+            return Ok(None);
         }
         let path = self.weights_path();
         Ok(Some(load_network(Some(&path), self.selection()?)?.0))

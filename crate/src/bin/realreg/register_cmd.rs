@@ -48,8 +48,8 @@ pub struct RegisterCliArgs {
     /// icp|icp-plane|icp-multistart|fgr|ransac|teaser|ppf|bpnet|dcp|prnet|idam
     #[arg(long)]
     method: String,
-    /// Network weights of --method bpnet (default: the bundled crate/weights/bpnet-small.rrw
-    /// or $REALREG_WEIGHTS).
+    /// Network weights of --method bpnet | dcp (default: the bundled
+    /// crate/weights/bpnet-small.rrw or $REALREG_WEIGHTS; for dcp crate/weights/dcp-small.rrw).
     #[arg(long)]
     weights: Option<PathBuf>,
     /// Override the weights' selection (bpnet): hard | ransac | weighted.
