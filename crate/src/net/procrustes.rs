@@ -61,35 +61,12 @@ pub fn procrustes(
         szz - sxx - syy,
     ];
     let nmat = Tensor::cat(entries, 1).reshape([b, 4, 4]);
-    let frob = nmat
-        .clone()
-        .powf_scalar(2.0)
-        .reshape([b, 16])
-        .sum_dim(1)
-        .sqrt()
-        .clamp_min(1e-12)
-        .reshape([b, 1, 1]);
-    let eye = Tensor::<3>::from_data(
-        TensorData::new(
-            (0..b)
-                .flat_map(|_| (0..16).map(|k| if k % 5 == 0 { 1.0f32 } else { 0.0 }))
-                .collect::<Vec<_>>(),
-            [b, 4, 4],
-        ),
-        &device,
-    );
+    let frob = frobenius(nmat.clone(), 1e-12);
     // (N + σI) / 2σ: eigenvalues in [0, 1].
-    let mut m = (nmat / frob.clone() + eye).div_scalar(2.0);
+    let mut m = (nmat / frob + batch_eye(b, 4, &device)).div_scalar(2.0);
     for _ in 0..SQUARINGS {
         let sq = m.clone().matmul(m);
-        let norm = sq
-            .clone()
-            .powf_scalar(2.0)
-            .reshape([b, 16])
-            .sum_dim(1)
-            .sqrt()
-            .clamp_min(1e-30)
-            .reshape([b, 1, 1]);
+        let norm = frobenius(sq.clone(), 1e-30);
         m = sq / norm;
     }
     // M ≈ v vᵀ: its product with a fixed vector not orthogonal to v (almost surely) is ∝ v.
@@ -135,20 +112,29 @@ pub fn procrustes(
     (r, t)
 }
 
+/// `b` identity matrices `n × n`: `[B, n, n]`.
+fn batch_eye(b: usize, n: usize, device: &burn::tensor::Device) -> Tensor<3> {
+    let one = (0..n * n).map(|k| if k % (n + 1) == 0 { 1.0f32 } else { 0.0 });
+    let values: Vec<f32> = (0..b).flat_map(|_| one.clone()).collect();
+    Tensor::from_data(TensorData::new(values, [b, n, n]), device)
+}
+
+/// Each matrix's Frobenius norm, at least `floor`: `[B, R, C]` → `[B, 1, 1]`.
+fn frobenius(m: Tensor<3>, floor: f64) -> Tensor<3> {
+    let [b, r, c] = m.dims();
+    m.powf_scalar(2.0)
+        .reshape([b, r * c])
+        .sum_dim(1)
+        .sqrt()
+        .clamp_min(floor)
+        .reshape([b, 1, 1])
+}
+
 /// DCP's loss: `mean ‖Rᵀ R_gt − I‖² + ‖t − t_gt‖²` per pair, averaged over the batch
 /// (`r_gt`: `[B, 3, 3]`, `t_gt`: `[B, 3]`).
 pub fn pose_mse_loss(r: Tensor<3>, t: Tensor<2>, r_gt: Tensor<3>, t_gt: Tensor<2>) -> Tensor<1> {
     let [b, _, _] = r.dims();
-    let device = r.device();
-    let eye = Tensor::<3>::from_data(
-        TensorData::new(
-            (0..b)
-                .flat_map(|_| (0..9).map(|k| if k % 4 == 0 { 1.0f32 } else { 0.0 }))
-                .collect::<Vec<_>>(),
-            [b, 3, 3],
-        ),
-        &device,
-    );
+    let eye = batch_eye(b, 3, &r.device());
     let dr = r.swap_dims(1, 2).matmul(r_gt) - eye;
     let rot = dr.powf_scalar(2.0).reshape([b, 9]).mean_dim(1);
     let tr = (t - t_gt).powf_scalar(2.0).mean_dim(1);
