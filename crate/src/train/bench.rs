@@ -74,31 +74,32 @@ pub fn bench_train(
                 total.push(t.elapsed().as_secs_f64() * 1e3);
             }
         }
-    }
-    for (i, batch) in batches.iter().enumerate().filter(|_| optim.workers <= 1) {
-        let t = Instant::now();
-        let loss = super::loss_of(&trainer.net, &optim, batch, &trainer.device);
-        let value: f32 = loss.clone().into_scalar();
-        let t_fwd = t.elapsed().as_secs_f64();
-        if !value.is_finite() {
-            return Err(TrainError::NonFinite(value, i));
+    } else {
+        for (i, batch) in batches.iter().enumerate() {
+            let t = Instant::now();
+            let loss = super::loss_of(&trainer.net, &optim, batch, &trainer.device);
+            let value: f32 = loss.clone().into_scalar();
+            let t_fwd = t.elapsed().as_secs_f64();
+            if !value.is_finite() {
+                return Err(TrainError::NonFinite(value, i));
+            }
+            let grads = GradientsParams::from_grads(loss.backward(), &trainer.net);
+            let t_bwd = t.elapsed().as_secs_f64();
+            trainer.net = trainer
+                .optim
+                .step(optim.learning_rate, trainer.net.clone(), grads);
+            // The step is lazy on no device here, but read one parameter to be sure it ran.
+            let _ = trainer.net.embed.norm5.gamma.val().into_data();
+            let t_all = t.elapsed().as_secs_f64();
+            if i == 0 {
+                loss_first = value;
+                continue;
+            }
+            fwd.push(t_fwd * 1e3);
+            bwd.push((t_bwd - t_fwd) * 1e3);
+            opt.push((t_all - t_bwd) * 1e3);
+            total.push(t_all * 1e3);
         }
-        let grads = GradientsParams::from_grads(loss.backward(), &trainer.net);
-        let t_bwd = t.elapsed().as_secs_f64();
-        trainer.net = trainer
-            .optim
-            .step(optim.learning_rate, trainer.net.clone(), grads);
-        // The step is lazy on no device here, but read one parameter to be sure it ran.
-        let _ = trainer.net.embed.norm5.gamma.val().into_data();
-        let t_all = t.elapsed().as_secs_f64();
-        if i == 0 {
-            loss_first = value;
-            continue;
-        }
-        fwd.push(t_fwd * 1e3);
-        bwd.push((t_bwd - t_fwd) * 1e3);
-        opt.push((t_all - t_bwd) * 1e3);
-        total.push(t_all * 1e3);
     }
     let step_ms = median(total).unwrap_or(f64::NAN);
     Ok(TrainBench {

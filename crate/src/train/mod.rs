@@ -233,6 +233,15 @@ impl burn::module::ModuleMapper for FreshLeaves {
     }
 }
 
+/// `device` as an autodiff device (itself when it is one already).
+pub(crate) fn autodiff(device: &Device) -> Device {
+    if device.is_autodiff() {
+        device.clone()
+    } else {
+        device.clone().autodiff()
+    }
+}
+
 /// The training loop's state: the network (on an autodiff device), Adam, the iteration.
 pub struct Trainer {
     pub net: Bpnet,
@@ -249,11 +258,7 @@ impl Trainer {
         config: OptimConfig,
         device: &Device,
     ) -> Result<Self, TrainError> {
-        let device = if device.is_autodiff() {
-            device.clone()
-        } else {
-            device.clone().autodiff()
-        };
+        let device = autodiff(device);
         let net = Bpnet::new(net, &device)?;
         Self::from_net(net, config, device)
     }
@@ -265,11 +270,7 @@ impl Trainer {
         device: &Device,
         seed: u64,
     ) -> Result<Self, TrainError> {
-        let device = if device.is_autodiff() {
-            device.clone()
-        } else {
-            device.clone().autodiff()
-        };
+        let device = autodiff(device);
         let net = Bpnet::seeded(net, &device, seed)?;
         Self::from_net(net, config, device)
     }

@@ -258,11 +258,7 @@ fn init_from(
 ) -> Result<Trainer, TrainError> {
     let bytes = std::fs::read(path)
         .map_err(|e| TrainError::Config(format!("--init {}: {e}", path.display())))?;
-    let device = if device.is_autodiff() {
-        device.clone()
-    } else {
-        device.clone().autodiff()
-    };
+    let device = super::autodiff(device);
     let (net, header) = crate::net::weights::from_bytes(&bytes, Some(&cfg.net), &device)
         .map_err(|e| TrainError::Config(format!("--init {}: {e}", path.display())))?;
     if header.config.edge_features != cfg.net.edge_features {
