@@ -261,18 +261,8 @@ pub fn eval_bop(
     rot.sort_by(f32::total_cmp);
     let mut times: Vec<f64> = instances.iter().map(|i| i.time_ms).collect();
     times.sort_by(f64::total_cmp);
-    let weights = matches!(cfg.method, Method::Bpnet | Method::Dcp).then(|| {
-        let bundled = if cfg.method == Method::Dcp {
-            crate::net::weights::default_dcp_path
-        } else {
-            crate::net::weights::default_path
-        };
-        cfg.weights
-            .clone()
-            .unwrap_or_else(bundled)
-            .display()
-            .to_string()
-    });
+    let weights = crate::register::cli::weights_path(cfg.method, cfg.weights.as_deref())
+        .map(|p| p.display().to_string());
     let mean = |f: &dyn Fn(&BopInstance) -> f32| {
         instances.iter().map(f).sum::<f32>() / instances.len().max(1) as f32
     };

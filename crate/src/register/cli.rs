@@ -215,19 +215,22 @@ pub fn run(args: &RegisterArgs, clock: &mut dyn FnMut() -> f64) -> Result<Value,
     Ok(Value::Object(out))
 }
 
+/// The weights file a learned method runs: `weights`, else the bundled file for `method`
+/// (BPNet's or DCP's); `None` for the methods without a network.
+pub fn weights_path(method: Method, weights: Option<&Path>) -> Option<PathBuf> {
+    let bundled = match method {
+        Method::Bpnet => crate::net::weights::default_path,
+        Method::Dcp => crate::net::weights::default_dcp_path,
+        _ => return None,
+    };
+    Some(weights.map_or_else(bundled, Path::to_path_buf))
+}
+
 /// The network of a learned method, with the path it came from.
 fn load_net(args: &RegisterArgs) -> Result<Option<(crate::net::Bpnet, PathBuf)>, String> {
-    match args.method {
-        Method::Bpnet => load_network(args.weights.as_deref(), args.selection).map(Some),
-        Method::Dcp => {
-            let path = args
-                .weights
-                .clone()
-                .unwrap_or_else(crate::net::weights::default_dcp_path);
-            load_network(Some(&path), args.selection).map(Some)
-        }
-        _ => Ok(None),
-    }
+    weights_path(args.method, args.weights.as_deref())
+        .map(|path| load_network(Some(&path), args.selection))
+        .transpose()
 }
 
 /// The network of `weights` (default: the bundled [`crate::net::weights::default_path`]) on

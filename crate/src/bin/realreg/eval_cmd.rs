@@ -78,20 +78,12 @@ impl MethodArgs {
             .transpose()
     }
 
-    fn weights_path(&self) -> PathBuf {
-        let bundled = match self.method.parse() {
-            Ok(Method::Dcp) => realreg::net::weights::default_dcp_path,
-            _ => realreg::net::weights::default_path,
-        };
-        self.weights.clone().unwrap_or_else(bundled)
-    }
-
-    fn load_net(&self) -> Result<Option<Bpnet>, String> {
-        if !matches!(self.method()?, Method::Bpnet | Method::Dcp) {
-            return Ok(None);
+    /// The network of a learned method and its weights file.
+    fn load_net(&self) -> Result<Option<(Bpnet, PathBuf)>, String> {
+        match realreg::register::cli::weights_path(self.method()?, self.weights.as_deref()) {
+            Some(path) => Ok(Some(load_network(Some(&path), self.selection()?)?)),
+            None => Ok(None),
         }
-        let path = self.weights_path();
-        Ok(Some(load_network(Some(&path), self.selection()?)?.0))
     }
 
     fn label(&self) -> String {
@@ -194,7 +186,7 @@ pub struct EvalRenderArgs {
 }
 
 fn run_pairs(m: &MethodArgs, pairs: &[TrainingPair], title: &str) -> Result<PairEval, String> {
-    let net = m.load_net()?;
+    let (net, weights) = m.load_net()?.unzip();
     let device = realreg::net::cpu();
     let prepare = net
         .as_ref()
@@ -218,7 +210,7 @@ fn run_pairs(m: &MethodArgs, pairs: &[TrainingPair], title: &str) -> Result<Pair
     let mut bar = Progress::new(title, pairs.len());
     let e = eval_pairs(pairs, &opts, net_ref, &mut |d, t| bar.update(d, t, ""));
     bar.finish();
-    let weights = net.as_ref().map(|_| m.weights_path().display().to_string());
+    let weights = weights.map(|p| p.display().to_string());
     println!("{}", table_header());
     if m.refine.is_some() {
         println!("{}", table_row(&format!("{} (coarse)", m.method), &e, true));
