@@ -121,10 +121,7 @@ export class View {
       do {
         this.redraw = false;
         const { width: w, height: h } = rb.target;
-        this.renderer.setRenderTarget(rb.target);
-        this.renderer.render(this.scene, this.camera);
-        this.renderer.setRenderTarget(null);
-        const px = (await this.renderer.readRenderTargetPixelsAsync(rb.target, 0, 0, w, h)) as Uint8Array;
+        const px = await View.renderPixels(this.renderer, this.scene, this.camera, rb.target);
         // A render target holds linear colour; the canvas shows sRGB.
         const rgba = new Uint8ClampedArray(w * h * 4);
         for (let i = 0; i < rgba.length; i++) rgba[i] = (i & 3) === 3 ? px[i] : View.toSrgb[px[i]];
@@ -184,20 +181,14 @@ export class View {
     const renderer = new THREE.WebGPURenderer({ antialias: true });
     try {
       await renderer.init();
-      const backend = renderer.backend as { isWebGPUBackend?: boolean; device?: GPUDevice };
-      const device = backend.device;
-      if (!backend.isWebGPUBackend || !device) return null;
-      let lost: string | null = null;
-      device.lost.then((info) => (lost = `${info.reason}: ${info.message}`));
+      const watched = View.watchedDevice(renderer);
+      if (!watched) return null;
       const target = new THREE.RenderTarget(8, 8);
       const scene = new THREE.Scene();
       scene.background = new THREE.Color(0xff8000);
-      const camera = new THREE.PerspectiveCamera(45, 1, 0.1, 10);
-      renderer.setRenderTarget(target);
-      renderer.render(scene, camera);
-      renderer.setRenderTarget(null);
-      const px = (await renderer.readRenderTargetPixelsAsync(target, 0, 0, 8, 8)) as Uint8Array;
+      const px = await View.renderPixels(renderer, scene, new THREE.PerspectiveCamera(45, 1, 0.1, 10), target);
       target.dispose();
+      const lost = watched.lost();
       if (lost || px[0] < 200 || px[2] > 60) {
         View.fallbackReason += `; offscreen WebGPU failed too (${lost ?? `read ${Array.from(px.slice(0, 4))}`})`;
         renderer.dispose();
@@ -220,31 +211,54 @@ export class View {
   private static async checkedWebGPU(): Promise<THREE.WebGPURenderer | null> {
     const renderer = new THREE.WebGPURenderer({ antialias: true });
     await renderer.init();
-    const backend = renderer.backend as { isWebGPUBackend?: boolean; device?: GPUDevice };
-    const device = backend.device;
-    if (!backend.isWebGPUBackend || !device) return renderer;
-    let lost: string | null = null;
-    device.lost.then((info) => (lost = `${info.reason}: ${info.message}`));
+    const watched = View.watchedDevice(renderer);
+    if (!watched) return renderer;
+    let failed: string | null = null;
+    const lost = () => watched.lost() ?? failed;
     const scene = new THREE.Scene();
     scene.add(new THREE.Mesh(new THREE.BoxGeometry(1, 1, 1), new THREE.MeshStandardMaterial()));
     scene.add(new THREE.HemisphereLight(0xffffff, 0x334455, 1));
     const camera = new THREE.PerspectiveCamera(45, 1, 0.1, 10);
     camera.position.z = 3;
     renderer.setSize(16, 16, false);
-    for (let i = 0; i < 3 && !lost; i++) {
+    for (let i = 0; i < 3 && !lost(); i++) {
       try {
         renderer.render(scene, camera);
-        await device.queue.onSubmittedWorkDone();
+        await watched.device.queue.onSubmittedWorkDone();
       } catch (e) {
-        lost = String((e as Error)?.message ?? e);
+        failed = String((e as Error)?.message ?? e);
       }
       await new Promise((r) => setTimeout(r, 250));
     }
-    if (!lost) return renderer;
+    if (!lost()) return renderer;
     renderer.dispose();
-    View.fallbackReason = `the WebGPU device was lost (${lost})`;
+    View.fallbackReason = `the WebGPU device was lost (${lost()})`;
     renderer.setAnimationLoop(null);
     return null;
+  }
+
+  /** The WebGPU device of an initialised renderer and why it was lost, if it was (null: the
+   * renderer is not on WebGPU). */
+  private static watchedDevice(renderer: THREE.WebGPURenderer): { device: GPUDevice; lost: () => string | null } | null {
+    const backend = renderer.backend as { isWebGPUBackend?: boolean; device?: GPUDevice };
+    const device = backend.device;
+    if (!backend.isWebGPUBackend || !device) return null;
+    let lost: string | null = null;
+    device.lost.then((info) => (lost = `${info.reason}: ${info.message}`));
+    return { device, lost: () => lost };
+  }
+
+  /** `scene` drawn into `target` and read back: its linear RGBA bytes, tightly packed. */
+  private static async renderPixels(
+    renderer: THREE.WebGPURenderer,
+    scene: THREE.Scene,
+    camera: THREE.Camera,
+    target: THREE.RenderTarget,
+  ): Promise<Uint8Array> {
+    renderer.setRenderTarget(target);
+    renderer.render(scene, camera);
+    renderer.setRenderTarget(null);
+    return (await renderer.readRenderTargetPixelsAsync(target, 0, 0, target.width, target.height)) as Uint8Array;
   }
 
   /** Whether the renderer runs on WebGPU (false: three's WebGL2 fallback). */
