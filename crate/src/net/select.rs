@@ -311,16 +311,21 @@ mod tests {
         assert!(dr < 1e-2 && dt < 1e-5, "weighted: {dr} {dt}");
     }
 
-    #[test]
-    fn ransac_on_candidates_recovers_the_pose_with_most_candidates_wrong() {
-        // 60 source points; per target column the true row has probability 0.3 and a wrong
-        // row 0.5, so the best candidate is wrong everywhere and only the second is right.
-        let source: Vec<Vec3> = (0..60)
+    /// `n` points on a wavy, non-degenerate curve.
+    fn wavy(n: usize) -> Vec<Vec3> {
+        (0..n)
             .map(|i| {
                 let f = i as f32;
                 Vec3::new((f * 0.7).sin(), (f * 1.3).cos(), (f * 0.37).sin() * 0.8)
             })
-            .collect();
+            .collect()
+    }
+
+    #[test]
+    fn ransac_on_candidates_recovers_the_pose_with_most_candidates_wrong() {
+        // 60 source points; per target column the true row has probability 0.3 and a wrong
+        // row 0.5, so the best candidate is wrong everywhere and only the second is right.
+        let source = wavy(60);
         let pose = RigidTransform::new(
             glam::Mat3::from_quat(Quat::from_euler(glam::EulerRot::ZYX, 2.9, 1.2, -2.2)),
             Vec3::new(0.4, 0.1, -0.3),
@@ -349,12 +354,7 @@ mod tests {
         // Half of the target columns are the source under pose A, the other half under
         // pose B; each column's only candidate is its true row. One RANSAC answers one pose;
         // the sequential hypotheses give both, the larger set first.
-        let source: Vec<Vec3> = (0..80)
-            .map(|i| {
-                let f = i as f32;
-                Vec3::new((f * 0.7).sin(), (f * 1.3).cos(), (f * 0.37).sin() * 0.8)
-            })
-            .collect();
+        let source = wavy(80);
         let a = RigidTransform::new(
             glam::Mat3::from_quat(Quat::from_euler(glam::EulerRot::ZYX, 0.4, -0.3, 1.1)),
             Vec3::new(0.2, 0.0, 0.5),

@@ -164,22 +164,34 @@ fn bad_inputs_give_typed_errors() {
     );
 }
 
-#[test]
-fn refinement_fits_the_camera_facing_side_and_whole_model_icp_drifts() {
-    use crate::camera::Viewpoint;
-    use crate::register::{Prepared, refine_icp};
+/// A refinement problem: the view of `model_cloud(8)` under a seeded random rotation at
+/// `(x, y, 3 × diameter)` with `noise` × diameter, prepared as `register` does (voxel
+/// 0.03 d, ICP distance 0.09 d); with the true pose and the diameter.
+fn refinement_problem(
+    seed: u64,
+    x: f32,
+    y: f32,
+    noise: f32,
+) -> (crate::register::Prepared, RigidTransform, f32) {
     let model = model_cloud(8);
     let d = crate::eval::model_diameter(&model.points);
-    let mut rng = Pcg64Mcg::seed_from_u64(5);
-    let pose =
-        RigidTransform::from_quat(random_rotation(&mut rng), Vec3::new(20.0, -10.0, 3.0 * d));
-    let scene = view(&model, &pose, 0.0, &mut rng);
-    let p = Prepared {
+    let mut rng = Pcg64Mcg::seed_from_u64(seed);
+    let pose = RigidTransform::from_quat(random_rotation(&mut rng), Vec3::new(x, y, 3.0 * d));
+    let scene = view(&model, &pose, noise * d, &mut rng);
+    let p = crate::register::Prepared {
         model,
         target: scene,
         voxel_size: 0.03 * d,
         icp_distance: 0.09 * d,
     };
+    (p, pose, d)
+}
+
+#[test]
+fn refinement_fits_the_camera_facing_side_and_whole_model_icp_drifts() {
+    use crate::camera::Viewpoint;
+    use crate::register::refine_icp;
+    let (p, pose, d) = refinement_problem(5, 20.0, -10.0, 0.0);
     let facing = refine_icp(&p, &pose, Viewpoint::Origin).unwrap();
     let whole = refine_icp(&p, &pose, Viewpoint::Unknown).unwrap();
     let (fr, ft) = facing.target_from_source.difference(&pose);
@@ -197,18 +209,8 @@ fn refinement_fits_the_camera_facing_side_and_whole_model_icp_drifts() {
 #[test]
 fn flip_hypotheses_recover_a_pose_turned_half_way_round() {
     use crate::camera::Viewpoint;
-    use crate::register::{Prepared, refine_icp, refine_with_flips};
-    let model = model_cloud(8);
-    let d = crate::eval::model_diameter(&model.points);
-    let mut rng = Pcg64Mcg::seed_from_u64(9);
-    let pose = RigidTransform::from_quat(random_rotation(&mut rng), Vec3::new(-15.0, 5.0, 3.0 * d));
-    let scene = view(&model, &pose, 0.002 * d, &mut rng);
-    let p = Prepared {
-        model,
-        target: scene,
-        voxel_size: 0.03 * d,
-        icp_distance: 0.09 * d,
-    };
+    use crate::register::{refine_icp, refine_with_flips};
+    let (p, pose, d) = refinement_problem(9, -15.0, 5.0, 0.002);
     // The ground truth turned 180° about the model's longest axis through its centroid.
     let c = p.model.centroid().unwrap();
     let (lo, hi) = p.model.bounds().unwrap();
@@ -237,18 +239,8 @@ fn flip_hypotheses_recover_a_pose_turned_half_way_round() {
 #[test]
 fn icp_flips_choose_among_the_methods_alternative_hypotheses() {
     use crate::camera::Viewpoint;
-    use crate::register::{Prepared, Refine, refine};
-    let model = model_cloud(8);
-    let d = crate::eval::model_diameter(&model.points);
-    let mut rng = Pcg64Mcg::seed_from_u64(21);
-    let pose = RigidTransform::from_quat(random_rotation(&mut rng), Vec3::new(10.0, -5.0, 3.0 * d));
-    let scene = view(&model, &pose, 0.002 * d, &mut rng);
-    let p = Prepared {
-        model,
-        target: scene,
-        voxel_size: 0.03 * d,
-        icp_distance: 0.09 * d,
-    };
+    use crate::register::{Refine, refine};
+    let (p, pose, d) = refinement_problem(21, 10.0, -5.0, 0.002);
     // The method's pose is 90° off about an oblique axis (ICP and its flips end 10° off, in a local minimum); its second
     // hypothesis is 10° off. Only the refinement that looks at the alternatives recovers it.
     let c = p.model.centroid().unwrap();
