@@ -169,25 +169,53 @@ pub fn confidence(
     camera_from_model: &RigidTransform,
     viewpoint: crate::camera::Viewpoint,
 ) -> f32 {
-    let (Ok(mi), Ok(ti)) = (
-        crate::knn::KdIndex::build(&p.model.points),
-        crate::knn::KdIndex::build(&p.target.points),
-    ) else {
+    let Ok(indices) = PairIndex::build(p) else {
         return 0.0;
     };
-    let s = crate::registration::view_score(
-        &p.model,
-        &mi,
-        &p.target,
-        &ti,
-        camera_from_model,
-        p.voxel_size,
-        viewpoint.eye(),
-    );
+    let s = indices.view_score(p, camera_from_model, viewpoint);
     if s.is_finite() {
         s.clamp(0.0, 1.0)
     } else {
         0.0
+    }
+}
+
+/// The k-d trees over a prepared pair's model and target points.
+struct PairIndex {
+    model: crate::knn::KdIndex,
+    target: crate::knn::KdIndex,
+}
+
+impl PairIndex {
+    fn build(p: &Prepared) -> Result<Self, RegisterError> {
+        let index = |points: &[glam::Vec3], what| {
+            crate::knn::KdIndex::build(points).map_err(|e| RegisterError::Prep {
+                what,
+                source: crate::prep::PrepError::from(e),
+            })
+        };
+        Ok(PairIndex {
+            model: index(&p.model.points, "model index")?,
+            target: index(&p.target.points, "target index")?,
+        })
+    }
+
+    /// [`crate::registration::view_score`] of `camera_from_model` at one voxel.
+    fn view_score(
+        &self,
+        p: &Prepared,
+        camera_from_model: &RigidTransform,
+        viewpoint: crate::camera::Viewpoint,
+    ) -> f32 {
+        crate::registration::view_score(
+            &p.model,
+            &self.model,
+            &p.target,
+            &self.target,
+            camera_from_model,
+            p.voxel_size,
+            viewpoint.eye(),
+        )
     }
 }
 
@@ -246,26 +274,11 @@ pub(crate) fn best_refinement(
     what: &'static str,
     when: &'static str,
 ) -> Result<RegistrationResult, RegisterError> {
-    let index = |points: &[glam::Vec3], what| {
-        crate::knn::KdIndex::build(points).map_err(|e| RegisterError::Prep {
-            what,
-            source: crate::prep::PrepError::from(e),
-        })
-    };
-    let model_index = index(&p.model.points, "model index")?;
-    let target_index = index(&p.target.points, "target index")?;
+    let indices = PairIndex::build(p)?;
     let mut best: Option<(f32, RegistrationResult)> = None;
     for start in starts {
-        let r = refine_icp_with_index(p, &target_index, &start, viewpoint)?;
-        let s = crate::registration::view_score(
-            &p.model,
-            &model_index,
-            &p.target,
-            &target_index,
-            &r.target_from_source,
-            p.voxel_size,
-            viewpoint.eye(),
-        );
+        let r = refine_icp_with_index(p, &indices.target, &start, viewpoint)?;
+        let s = indices.view_score(p, &r.target_from_source, viewpoint);
         if best.as_ref().is_none_or(|(b, _)| s > *b) {
             best = Some((s, r));
         }
