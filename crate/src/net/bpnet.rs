@@ -243,7 +243,7 @@ impl Bpnet {
             Selection::Ransac => {
                 let candidates = candidate_matches(&probabilities, 2);
                 let inlier = 1.5 * config.input.voxel_size;
-                match ransac_hypotheses(
+                let hypotheses = ransac_hypotheses(
                     source,
                     target,
                     &candidates,
@@ -251,14 +251,11 @@ impl Bpnet {
                     0,
                     HYPOTHESES,
                     MIN_MATCHES,
-                )
-                .map(|h| {
-                    let mut h = h.into_iter();
-                    let first = h.next();
-                    alternatives = h.map(|(pose, _)| pose).collect();
-                    first
-                }) {
-                    Ok(Some((pose, inliers))) => {
+                );
+                match hypotheses.as_deref() {
+                    Ok([(pose, inliers), rest @ ..]) => {
+                        let (pose, inliers) = (*pose, *inliers);
+                        alternatives = rest.iter().map(|(pose, _)| *pose).collect();
                         low_confidence = inliers < MIN_MATCHES;
                         kept = candidates
                             .iter()
@@ -270,7 +267,7 @@ impl Bpnet {
                             .collect();
                         (pose, inliers)
                     }
-                    Ok(None) | Err(_) => {
+                    Ok([]) | Err(_) => {
                         low_confidence = true;
                         (centroid_alignment(source, target), 0)
                     }

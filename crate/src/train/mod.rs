@@ -156,14 +156,7 @@ pub fn weighted_batch_tensors(
     device: &Device,
 ) -> (NetInput, Tensor<3>) {
     let (b, n, m) = (batch.batch, batch.n, batch.m);
-    let input = NetInput::from_flat(
-        &batch.source,
-        &batch.target,
-        b,
-        config.k,
-        config.edge_features,
-        device,
-    );
+    let input = batch_input(batch, config, device);
     let mut values = batch.labels.clone();
     if match_weight != 1.0 {
         let cols = m + 1;
@@ -176,6 +169,18 @@ pub fn weighted_batch_tensors(
     }
     let labels = Tensor::<3>::from_data(TensorData::new(values, [b, n + 1, m + 1]), device);
     (input, labels)
+}
+
+/// The batch's network input: its clouds and their k-NN graphs.
+pub fn batch_input(batch: &Batch, config: &BpnetConfig, device: &Device) -> NetInput {
+    NetInput::from_flat(
+        &batch.source,
+        &batch.target,
+        batch.batch,
+        config.k,
+        config.edge_features,
+        device,
+    )
 }
 
 /// The loss of a batch for either matcher (softmax: the `N × M` block of the labels).
@@ -194,10 +199,16 @@ pub fn batch_loss(net: &Bpnet, input: NetInput, labels: Tensor<3>) -> Tensor<1> 
 /// The training loss of `batch` ([`OptimConfig::loss`]; NLL with the labelled matches
 /// weighted `match_weight`).
 fn loss_of(net: &Bpnet, config: &OptimConfig, batch: &Batch, device: &Device) -> Tensor<1> {
-    let (input, labels) = weighted_batch_tensors(batch, net.config(), config.match_weight, device);
     match config.loss {
-        Loss::Nll => batch_loss(net, input, labels),
-        Loss::PoseMse => pose_mse_batch_loss(net, input, batch, device),
+        Loss::Nll => {
+            let (input, labels) =
+                weighted_batch_tensors(batch, net.config(), config.match_weight, device);
+            batch_loss(net, input, labels)
+        }
+        // No label map: the pose loss needs only the ground-truth poses.
+        Loss::PoseMse => {
+            pose_mse_batch_loss(net, batch_input(batch, net.config(), device), batch, device)
+        }
     }
 }
 
