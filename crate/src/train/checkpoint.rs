@@ -62,13 +62,13 @@ fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), CheckpointError> {
 }
 
 impl Checkpoint {
-    /// Saves `trainer` into `dir` (created if needed).
+    /// Saves `trainer` into `dir` (created if needed); returns the state it wrote.
     pub fn save(
         dir: &Path,
         trainer: &Trainer,
         elapsed_s: f64,
         run: serde_json::Map<String, serde_json::Value>,
-    ) -> Result<(), CheckpointError> {
+    ) -> Result<Checkpoint, CheckpointError> {
         std::fs::create_dir_all(dir).map_err(io(dir))?;
         let mut notes = run.clone();
         notes.insert("iterations".into(), trainer.iteration.into());
@@ -96,7 +96,7 @@ impl Checkpoint {
                 let _ = std::fs::remove_file(&path);
             }
         }
-        Ok(())
+        Ok(state)
     }
 
     fn file(&self, dir: &Path, stem: &str, ext: &str) -> PathBuf {

@@ -225,10 +225,8 @@ pub fn run(cfg: &RunConfig, progress: &mut dyn FnMut(&Value)) -> Result<Option<V
             .time_limit_s
             .is_some_and(|l| start.elapsed().as_secs_f64() >= l);
         if it % cfg.checkpoint_every == 0 || it == cfg.iterations || out_of_time {
-            Checkpoint::save(&ckpt_dir, &trainer, elapsed, run_meta.clone())?;
-            if let Ok(Some(c)) = Checkpoint::read(&ckpt_dir) {
-                let _ = std::fs::copy(c.weights_path(&ckpt_dir), cfg.out.join("weights.rrw"));
-            }
+            let saved = Checkpoint::save(&ckpt_dir, &trainer, elapsed, run_meta.clone())?;
+            let _ = std::fs::copy(saved.weights_path(&ckpt_dir), cfg.out.join("weights.rrw"));
         }
         if it % cfg.validate_every == 0 || it == cfg.iterations {
             let t = Instant::now();
