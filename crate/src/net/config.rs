@@ -169,6 +169,11 @@ impl InputConfig {
     }
 }
 
+/// The largest k-NN graph a configuration may ask for (the paper: 20). The graph tensors
+/// are `[B, N, k]` and DGCNN's edge features `[B, N, k, C]`: k is bounded so that a weights
+/// header cannot size them.
+pub const MAX_K: usize = 128;
+
 /// BPNet's configuration. `Default` is [`BpnetConfig::small`].
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct BpnetConfig {
@@ -256,6 +261,23 @@ impl BpnetConfig {
         }
     }
 
+    /// The weight matrices' entries of the network these sizes build (DGCNN's edge
+    /// convolutions and its last projection, three attention blocks of four `d × d`
+    /// projections, two feed-forwards): a lower bound of [`burn::module::Module::num_params`]
+    /// (biases and norms come on top), computed without allocating. A weights file must
+    /// carry at least 4 bytes for each of them, so a header cannot make the loader build a
+    /// network larger than its payload.
+    pub fn min_parameters(&self) -> u128 {
+        let mut c_in = self.edge_features.channels() as u128;
+        let mut total = 0u128;
+        for &c in &self.edge_channels {
+            total += c_in * c as u128;
+            c_in = c as u128;
+        }
+        let (d, ff) = (self.emb_dims as u128, self.ff_dims as u128);
+        total + self.concat_dims() as u128 * d + 3 * 4 * d * d + 2 * 2 * d * ff
+    }
+
     /// Width of DGCNN's concatenated per-layer maxima.
     pub fn concat_dims(&self) -> usize {
         self.edge_channels.iter().sum()
@@ -263,8 +285,8 @@ impl BpnetConfig {
 
     /// Checks the sizes make a network.
     pub fn validate(&self) -> Result<(), String> {
-        if self.k == 0 {
-            return Err("k must be at least 1".into());
+        if !(1..=MAX_K).contains(&self.k) {
+            return Err(format!("k must be in 1..={MAX_K} (found {})", self.k));
         }
         if self.edge_channels.contains(&0) || self.emb_dims == 0 || self.ff_dims == 0 {
             return Err("channel counts must be positive".into());

@@ -145,6 +145,49 @@ fn weights_round_trip_and_reject_corruption_and_mismatches() {
     assert!(err.to_string().contains("small"), "{err}");
 }
 
+/// `bytes` (a valid weights file) with its header changed by `edit` and its payload length
+/// and checksum made to match again, as a hostile file would be.
+fn resealed(bytes: &[u8], edit: impl FnOnce(&mut weights::WeightsHeader)) -> Vec<u8> {
+    let (mut header, payload) = weights::read_header(bytes).unwrap();
+    edit(&mut header);
+    header.payload_len = payload.len();
+    header.crc32 = crc32fast::hash(payload);
+    let json = serde_json::to_vec(&header).unwrap();
+    let mut out = weights::MAGIC.to_vec();
+    out.extend((json.len() as u32).to_le_bytes());
+    out.extend(json);
+    out.extend(payload);
+    out
+}
+
+#[test]
+fn a_header_cannot_size_the_network_beyond_its_payload() {
+    for config in [tiny_config(), BpnetConfig::small(), BpnetConfig::reference()] {
+        let params = Bpnet::new(&config, &cpu()).unwrap().num_params() as u128;
+        let bound = config.min_parameters();
+        assert!(bound <= params && params < bound + bound / 10 + 2_000, "{bound} vs {params}");
+    }
+    let device = cpu();
+    let bytes = weights::to_bytes(&Bpnet::new(&tiny_config(), &device).unwrap(), Default::default())
+        .unwrap();
+    // A sealed file claiming d = 2²⁰ (4 TB of attention weights) fails before any allocation.
+    let huge = resealed(&bytes, |h| {
+        h.config.emb_dims = 1 << 20;
+        h.config.ff_dims = 1 << 20;
+    });
+    let start = std::time::Instant::now();
+    let err = weights::from_bytes(&huge, None, &device).unwrap_err();
+    assert!(matches!(err, WeightsError::Header(_)) && err.to_string().contains("parameters"), "{err}");
+    assert!(start.elapsed().as_secs_f64() < 0.5);
+    let wide_graph = resealed(&bytes, |h| h.config.k = 1 << 30);
+    let err = weights::from_bytes(&wide_graph, None, &device).unwrap_err();
+    assert!(err.to_string().contains("k must be in"), "{err}");
+    let lying = resealed(&bytes, |h| h.params += 1);
+    let err = weights::from_bytes(&lying, None, &device).unwrap_err();
+    assert!(err.to_string().contains("parameters"), "{err}");
+    assert!(weights::from_bytes(&resealed(&bytes, |_| ()), None, &device).is_ok());
+}
+
 #[test]
 fn async_weights_export_equals_the_synchronous_one_also_with_running_statistics() {
     let device = cpu();

@@ -235,12 +235,28 @@ pub fn from_bytes(
         }
     }
     let config = expected.cloned().unwrap_or_else(|| header.config.clone());
+    let needed = config.min_parameters();
+    if needed.saturating_mul(4) > payload.len() as u128 {
+        return Err(WeightsError::Header(format!(
+            "the sizes in the header need at least {needed} parameters ({} bytes), the payload \
+             has {} bytes",
+            needed.saturating_mul(4),
+            payload.len()
+        )));
+    }
     let net = Bpnet::new(&config, device).map_err(|e| WeightsError::Header(e.to_string()))?;
     let record = ModuleRecord::from_bytes(Bytes::from_bytes_vec(payload.to_vec()))
         .map_err(|e| WeightsError::Record(e.to_string()))?;
     let net = net
         .try_load_record(record)
         .map_err(|e| WeightsError::Record(e.to_string()))?;
+    if net.num_params() != header.params {
+        return Err(WeightsError::Header(format!(
+            "header says {} parameters, the network has {}",
+            header.params,
+            net.num_params()
+        )));
+    }
     Ok((net, header))
 }
 
