@@ -21,7 +21,7 @@ pub const MIN_MATCHES: usize = 16;
 static INIT: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
 /// Pose hypotheses of RANSAC selection, the first included ([`Prediction::alternatives`]).
-pub const HYPOTHESES: usize = 4;
+pub const HYPOTHESES: usize = 8;
 
 /// Identity rotation, source centroid onto target centroid.
 fn centroid_alignment(source: &[Vec3], target: &[Vec3]) -> RigidTransform {
