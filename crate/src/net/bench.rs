@@ -22,8 +22,14 @@ pub fn sphere(n: usize, phase: f32) -> Vec<Vec3> {
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct ForwardBench {
     pub size: String,
+    /// The inference path: k-NN graphs, the network to the score map, its readback, then
+    /// Sinkhorn (or the softmax) and the probabilities on the host
+    /// ([`Bpnet::log_probabilities`]).
     pub forward_ms: f64,
     pub forward_ms_min: f64,
+    /// The same pass with the tensor Sinkhorn on the device and the probabilities read back
+    /// ([`Bpnet::forward`], what training differentiates), timed alternately with it.
+    pub tensor_matcher_ms: f64,
     pub gflops_per_pair: f64,
     pub gflops_per_s: f64,
     pub params: usize,
@@ -44,22 +50,36 @@ pub fn bench_forward(
     device.seed(0);
     let net = Bpnet::new(config, &device)?;
     let (s, t) = (sphere(n, 0.0), sphere(m, 0.3));
-    let mut times = Vec::new();
+    let (mut times, mut tensor_times) = (Vec::new(), Vec::new());
     for i in 0..=repeat.max(1) {
         // Timed from the host clouds: the k-NN graphs are part of the forward pass.
         let t0 = clock();
-        let _ = net.forward(net.pair_input(&s, &t, &device)).into_data();
+        let scores: Vec<f32> = net
+            .scores(net.pair_input(&s, &t, &device))
+            .into_data()
+            .try_to_vec()
+            .map_err(|e| NetError::Readback(format!("{e:?}")))?;
+        let mut p = net.log_probabilities(&scores, n, m);
+        super::vector::exp_in_place(&mut p);
+        let t1 = clock();
+        let _ = net
+            .forward(net.pair_input(&s, &t, &device))
+            .exp()
+            .into_data();
         if i > 0 {
-            times.push(clock() - t0);
+            times.push(t1 - t0);
+            tensor_times.push(clock() - t1);
         }
     }
     times.sort_by(f64::total_cmp);
+    tensor_times.sort_by(f64::total_cmp);
     let forward_ms = times[times.len() / 2];
     let flops = config.flops(n, m);
     Ok(ForwardBench {
         size: config.size.name().to_owned(),
         forward_ms,
         forward_ms_min: times[0],
+        tensor_matcher_ms: tensor_times[tensor_times.len() / 2],
         gflops_per_pair: flops / 1e9,
         gflops_per_s: flops / 1e9 / (forward_ms / 1e3),
         params: net.num_params(),

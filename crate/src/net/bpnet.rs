@@ -13,6 +13,8 @@ use super::select::{
     MatchProbabilities, candidate_matches, hard_select_at_least, pose_from_matches,
     ransac_hypotheses, weighted_pose,
 };
+use super::sinkhorn::{log_sinkhorn, log_sinkhorn_host, log_softmax_host};
+use super::vector;
 
 /// Hard selection falls back to the most confident columns below this many matches.
 pub const MIN_MATCHES: usize = 16;
@@ -28,7 +30,6 @@ fn centroid_alignment(source: &[Vec3], target: &[Vec3]) -> RigidTransform {
     let mean = |p: &[Vec3]| p.iter().copied().sum::<Vec3>() / p.len().max(1) as f32;
     RigidTransform::from_translation(mean(target) - mean(source))
 }
-use super::sinkhorn::log_sinkhorn;
 use super::transformer::Transformer;
 use crate::transform::RigidTransform;
 
@@ -198,22 +199,34 @@ impl Bpnet {
         }
     }
 
+    /// The log matching probabilities of one pair from its read-back score map (`n × m`,
+    /// [`Bpnet::scores`]): Sinkhorn or the row softmax on the host, with vectorised
+    /// exponentials — what inference runs on every device; `forward` is the tensor version
+    /// training differentiates.
+    pub fn log_probabilities(&self, scores: &[f32], n: usize, m: usize) -> Vec<f32> {
+        match self.config().matcher {
+            Matcher::Sinkhorn => log_sinkhorn_host(scores, n, m, &self.config().sinkhorn),
+            Matcher::Softmax => log_softmax_host(scores, n, m),
+        }
+    }
+
     /// The input of one pair with this network's `k`.
     pub fn pair_input(&self, source: &[Vec3], target: &[Vec3], device: &Device) -> NetInput {
         let c = self.config();
         NetInput::pair(source, target, c.k, c.edge_features, device)
     }
 
-    /// Selection and Kabsch on read-back probabilities.
+    /// Selection and Kabsch on the log probabilities ([`Bpnet::log_probabilities`]).
     pub fn finish(
         &self,
         source: &[Vec3],
         target: &[Vec3],
-        values: Vec<f32>,
+        mut values: Vec<f32>,
     ) -> Result<Prediction, NetError> {
         let config = self.config();
+        vector::exp_in_place(&mut values);
         let probabilities = MatchProbabilities {
-            values: values.into_iter().map(f32::exp).collect(),
+            values,
             n: source.len(),
             m: target.len(),
             has_bin: config.matcher == Matcher::Sinkhorn,
@@ -311,12 +324,12 @@ impl Bpnet {
         device: &Device,
     ) -> Result<Prediction, NetError> {
         Self::check_input(source, target)?;
-        let data = self
-            .forward(self.pair_input(source, target, device))
-            .into_data();
-        let values = data
+        let scores = self
+            .scores(self.pair_input(source, target, device))
+            .into_data()
             .try_to_vec::<f32>()
             .map_err(|e| NetError::Readback(format!("{e:?}")))?;
+        let values = self.log_probabilities(&scores, source.len(), target.len());
         self.finish(source, target, values)
     }
 
@@ -328,9 +341,10 @@ impl Bpnet {
         device: &Device,
     ) -> Result<Prediction, NetError> {
         Self::check_input(source, target)?;
-        let values = super::read_f32(self.forward(self.pair_input(source, target, device)))
+        let scores = super::read_f32(self.scores(self.pair_input(source, target, device)))
             .await
             .map_err(NetError::Readback)?;
+        let values = self.log_probabilities(&scores, source.len(), target.len());
         self.finish(source, target, values)
     }
 }

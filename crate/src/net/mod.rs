@@ -23,6 +23,7 @@ pub mod register;
 pub mod select;
 pub mod sinkhorn;
 pub mod transformer;
+pub mod vector;
 pub mod weights;
 
 pub use bpnet::{Bpnet, NetInput, Prediction};

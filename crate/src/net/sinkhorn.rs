@@ -15,6 +15,7 @@ use burn::tensor::activation::softmax;
 use burn::tensor::{Device, Tensor, TensorData};
 
 use super::config::SinkhornConfig;
+use super::vector;
 
 /// The smallest row / column sum the scaling form divides by (well above f32's subnormals).
 const TINY: f32 = 1e-30;
@@ -113,9 +114,145 @@ pub fn row_softmax(scores: Tensor<3>) -> Tensor<3> {
     softmax(scores, 2)
 }
 
+/// [`log_sinkhorn`] of one pair on the host: `scores` row-major `n × m` → the log matching
+/// probabilities, row-major `(n + 1) × (m + 1)`. The same iterates (log domain for
+/// `absorb_every = 1`, else the stabilised scaling form with the same absorption schedule),
+/// with the vectorised [`vector::exp`] instead of libm's; inference runs this after reading
+/// the score map back, training the tensor version (it needs autodiff). Tested equal to it.
+pub fn log_sinkhorn_host(scores: &[f32], n: usize, m: usize, config: &SinkhornConfig) -> Vec<f32> {
+    assert_eq!(scores.len(), n * m, "scores are n × m");
+    let (rows, cols) = (n + 1, m + 1);
+    let lambda = config.lambda;
+    let mut s = vec![config.bin_score; rows * cols];
+    for i in 0..n {
+        let row = &mut s[i * cols..i * cols + m];
+        for (o, &x) in row.iter_mut().zip(&scores[i * m..(i + 1) * m]) {
+            *o = x / lambda;
+        }
+    }
+    let marginal = |len: usize| {
+        let mut v = vec![0.0f32; len + 1];
+        v[len] = lambda * (len.max(1) as f32).ln();
+        v
+    };
+    let (log_a, log_b) = (marginal(n), marginal(m));
+    let mut f = vec![0.0f32; rows];
+    let mut g = vec![0.0f32; cols];
+    let mut scratch = vec![0.0f32; cols];
+    let mut col_max = vec![0.0f32; cols];
+    let mut col_sum = vec![0.0f32; cols];
+    // One log-domain iteration: f from g, then g from f.
+    let mut log_iteration = |f: &mut [f32], g: &mut [f32]| {
+        for i in 0..rows {
+            let row = &s[i * cols..(i + 1) * cols];
+            for ((o, &x), &gj) in scratch.iter_mut().zip(row).zip(g.iter()) {
+                *o = x + gj;
+            }
+            let mx = vector::max(&scratch);
+            for o in scratch.iter_mut() {
+                *o = vector::exp(*o - mx);
+            }
+            f[i] = log_a[i] - (vector::sum(&scratch).ln() + mx);
+        }
+        col_max.fill(f32::NEG_INFINITY);
+        for i in 0..rows {
+            let (row, fi) = (&s[i * cols..(i + 1) * cols], f[i]);
+            for (c, &x) in col_max.iter_mut().zip(row) {
+                let v = x + fi;
+                *c = if v > *c { v } else { *c };
+            }
+        }
+        col_sum.fill(0.0);
+        for i in 0..rows {
+            let (row, fi) = (&s[i * cols..(i + 1) * cols], f[i]);
+            for ((c, &x), &mx) in col_sum.iter_mut().zip(row).zip(col_max.iter()) {
+                *c += vector::exp(x + fi - mx);
+            }
+        }
+        for j in 0..cols {
+            g[j] = log_b[j] - (col_sum[j].ln() + col_max[j]);
+        }
+    };
+    if config.absorb_every <= 1 {
+        for _ in 0..config.iterations {
+            log_iteration(&mut f, &mut g);
+        }
+    } else {
+        log_iteration(&mut f, &mut g);
+        let a: Vec<f32> = log_a.iter().map(|x| x.exp()).collect();
+        let b: Vec<f32> = log_b.iter().map(|x| x.exp()).collect();
+        let kernel = |f: &[f32], g: &[f32], k: &mut Vec<f32>| {
+            k.clear();
+            for i in 0..rows {
+                let row = &s[i * cols..(i + 1) * cols];
+                k.extend(
+                    row.iter()
+                        .zip(g)
+                        .map(|(&x, &gj)| vector::exp(x + f[i] + gj)),
+                );
+            }
+        };
+        let mut k = Vec::with_capacity(rows * cols);
+        kernel(&f, &g, &mut k);
+        let mut u = vec![1.0f32; rows];
+        let mut v = vec![1.0f32; cols];
+        let mut pending = 0;
+        for it in 1..config.iterations {
+            for i in 0..rows {
+                u[i] = a[i] / vector::dot(&k[i * cols..(i + 1) * cols], &v).max(TINY);
+            }
+            col_sum.fill(0.0);
+            for i in 0..rows {
+                let ui = u[i];
+                for (c, &x) in col_sum.iter_mut().zip(&k[i * cols..(i + 1) * cols]) {
+                    *c += x * ui;
+                }
+            }
+            for j in 0..cols {
+                v[j] = b[j] / col_sum[j].max(TINY);
+            }
+            pending += 1;
+            let last = it + 1 == config.iterations;
+            if pending == config.absorb_every || last {
+                f.iter_mut().zip(&u).for_each(|(fi, ui)| *fi += ui.ln());
+                g.iter_mut().zip(&v).for_each(|(gj, vj)| *gj += vj.ln());
+                pending = 0;
+                if !last {
+                    kernel(&f, &g, &mut k);
+                    v.fill(1.0);
+                }
+            }
+        }
+    }
+    for i in 0..rows {
+        let fi = f[i];
+        for (x, &gj) in s[i * cols..(i + 1) * cols].iter_mut().zip(&g) {
+            *x += fi + gj;
+        }
+    }
+    s
+}
+
+/// DCP's log row softmax of one pair on the host: `n × m` scores → `n × m` log probabilities.
+pub fn log_softmax_host(scores: &[f32], n: usize, m: usize) -> Vec<f32> {
+    assert_eq!(scores.len(), n * m, "scores are n × m");
+    let mut out = scores.to_vec();
+    let mut scratch = vec![0.0f32; m];
+    for row in out.chunks_exact_mut(m.max(1)).take(n) {
+        let mx = vector::max(row);
+        for (o, &x) in scratch.iter_mut().zip(row.iter()) {
+            *o = vector::exp(x - mx);
+        }
+        let lse = vector::sum(&scratch).ln() + mx;
+        row.iter_mut().for_each(|x| *x -= lse);
+    }
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+    use burn::tensor::activation::log_softmax;
 
     fn device() -> Device {
         Device::flex()
@@ -269,6 +406,55 @@ mod tests {
                 "scale {scale} absorb {absorb_every}: non-finite gradient"
             );
         }
+    }
+
+    #[test]
+    fn the_host_version_gives_the_tensor_version() {
+        for (n, m, scale) in [(9, 7, 3.0f32), (30, 20, 20.0), (12, 12, 60.0), (1, 1, 1.0)] {
+            let sc = scores(1, n, m, scale);
+            let host_scores: Vec<f32> = sc.clone().into_data().try_to_vec().unwrap();
+            for (iterations, absorb_every) in [(10, 1), (50, 1), (50, 10), (7, 3), (1, 10)] {
+                let c = SinkhornConfig {
+                    iterations,
+                    absorb_every,
+                    ..SinkhornConfig::default()
+                };
+                let want: Vec<f32> = log_sinkhorn(sc.clone(), &c)
+                    .into_data()
+                    .try_to_vec()
+                    .unwrap();
+                let got = log_sinkhorn_host(&host_scores, n, m, &c);
+                assert_eq!(got.len(), want.len());
+                // Probabilities to 1e-5; the log of every probability above 1e-3 to 1e-4.
+                let worst = want
+                    .iter()
+                    .zip(&got)
+                    .map(|(a, b)| {
+                        let p = (a.exp() - b.exp()).abs();
+                        if a.exp() > 1e-3 {
+                            p.max((a - b).abs() * 0.1)
+                        } else {
+                            p
+                        }
+                    })
+                    .fold(0.0f32, f32::max);
+                assert!(
+                    worst < 1e-5,
+                    "n {n} m {m} scale {scale} {iterations}/{absorb_every}: {worst}"
+                );
+            }
+        }
+        let sc = scores(1, 6, 5, 1e4);
+        let host_scores: Vec<f32> = sc.clone().into_data().try_to_vec().unwrap();
+        let log_p = log_sinkhorn_host(&host_scores, 6, 5, &SinkhornConfig::default());
+        assert!(log_p.iter().all(|x| x.is_finite()));
+        let want: Vec<f32> = log_softmax(sc, 2).into_data().try_to_vec().unwrap();
+        let got = log_softmax_host(&host_scores, 6, 5);
+        assert!(
+            want.iter()
+                .zip(&got)
+                .all(|(a, b)| (a - b).abs() <= 1e-3 * a.abs().max(1.0))
+        );
     }
 
     #[test]

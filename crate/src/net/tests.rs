@@ -162,14 +162,24 @@ fn resealed(bytes: &[u8], edit: impl FnOnce(&mut weights::WeightsHeader)) -> Vec
 
 #[test]
 fn a_header_cannot_size_the_network_beyond_its_payload() {
-    for config in [tiny_config(), BpnetConfig::small(), BpnetConfig::reference()] {
+    for config in [
+        tiny_config(),
+        BpnetConfig::small(),
+        BpnetConfig::reference(),
+    ] {
         let params = Bpnet::new(&config, &cpu()).unwrap().num_params() as u128;
         let bound = config.min_parameters();
-        assert!(bound <= params && params < bound + bound / 10 + 2_000, "{bound} vs {params}");
+        assert!(
+            bound <= params && params < bound + bound / 10 + 2_000,
+            "{bound} vs {params}"
+        );
     }
     let device = cpu();
-    let bytes = weights::to_bytes(&Bpnet::new(&tiny_config(), &device).unwrap(), Default::default())
-        .unwrap();
+    let bytes = weights::to_bytes(
+        &Bpnet::new(&tiny_config(), &device).unwrap(),
+        Default::default(),
+    )
+    .unwrap();
     // A sealed file claiming d = 2²⁰ (4 TB of attention weights) fails before any allocation.
     let huge = resealed(&bytes, |h| {
         h.config.emb_dims = 1 << 20;
@@ -177,7 +187,10 @@ fn a_header_cannot_size_the_network_beyond_its_payload() {
     });
     let start = std::time::Instant::now();
     let err = weights::from_bytes(&huge, None, &device).unwrap_err();
-    assert!(matches!(err, WeightsError::Header(_)) && err.to_string().contains("parameters"), "{err}");
+    assert!(
+        matches!(err, WeightsError::Header(_)) && err.to_string().contains("parameters"),
+        "{err}"
+    );
     assert!(start.elapsed().as_secs_f64() < 0.5);
     let wide_graph = resealed(&bytes, |h| h.config.k = 1 << 30);
     let err = weights::from_bytes(&wide_graph, None, &device).unwrap_err();
