@@ -63,28 +63,32 @@ impl BatchNorm {
         let rows: usize = shape[..D - 1].iter().product();
         let flat: Tensor<2> = x.reshape([rows, c]);
         let training = flat.device().is_autodiff();
-        let (mean, var) = if self.use_running && !training {
+        let (centred, var) = if self.use_running && !training {
             let device = flat.device();
-            (
-                self.running_mean
-                    .value_sync()
-                    .to_device(&device)
-                    .unsqueeze_dim(0),
-                self.running_var
-                    .value_sync()
-                    .to_device(&device)
-                    .unsqueeze_dim(0),
-            )
+            let mean: Tensor<2> = self
+                .running_mean
+                .value_sync()
+                .to_device(&device)
+                .unsqueeze_dim(0);
+            let var = self
+                .running_var
+                .value_sync()
+                .to_device(&device)
+                .unsqueeze_dim(0);
+            (flat - mean, var)
         } else {
             let mean = flat.clone().mean_dim(0);
-            let var = (flat.clone() - mean.clone()).square().mean_dim(0);
+            let centred = flat - mean.clone();
+            let var = centred.clone().square().mean_dim(0);
             if self.use_running {
                 self.update_running(&mean, &var, rows);
             }
-            (mean, var)
+            (centred, var)
         };
-        let normalised = (flat - mean) / (var + self.epsilon).sqrt();
-        let out = normalised * self.gamma.val().unsqueeze_dim(0) + self.beta.val().unsqueeze_dim(0);
+        // γ / √(var + ε) per channel first: two passes over the `rows × C` values (a multiply
+        // and an add) instead of four (the centring again, a divide, a multiply, an add).
+        let scale = self.gamma.val().unsqueeze_dim(0) / (var + self.epsilon).sqrt();
+        let out = centred * scale + self.beta.val().unsqueeze_dim(0);
         out.reshape(shape)
     }
 
