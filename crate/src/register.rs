@@ -29,20 +29,25 @@ pub mod bop;
 pub mod cli;
 mod dispatch;
 mod method;
+pub mod pipeline;
 pub mod pose_json;
 mod prepare;
+mod refine;
 // Reads ../shared/data: native only (wasm32 has no filesystem).
 #[cfg(all(test, not(target_arch = "wasm32")))]
 mod tests;
 
-#[cfg(all(feature = "net", target_arch = "wasm32"))]
-pub(crate) use dispatch::net_result;
 pub use method::{Method, ParseMethodError, Refine};
-pub use prepare::{Prepared, prepare};
+pub use pipeline::Coarse;
+pub use prepare::{Prepared, prepare, prepare_for};
+pub(crate) use refine::best_refinement;
+pub use refine::{
+    LOW_CONFIDENCE, REFINE_ROUNDS, confidence, refine, refine_icp, refine_with_flips,
+};
 
 use crate::classical::fgr::FgrError;
 use crate::classical::fpfh::FpfhError;
-use crate::classical::icp::{IcpError, IcpOptions};
+use crate::classical::icp::IcpError;
 use crate::classical::ppf::PpfError;
 use crate::classical::ransac::RansacError;
 use crate::classical::teaser::TeaserError;
@@ -142,6 +147,10 @@ pub struct Registered {
     pub prepare_ms: f64,
     /// [`confidence`] of the best pose.
     pub confidence: f32,
+    /// A learned method's correspondences that went into its pose ([`Coarse::correspondences`]).
+    pub correspondences: Option<usize>,
+    /// A learned method's kept matches ([`Coarse::matches`]).
+    pub matches: Vec<(glam::Vec3, glam::Vec3)>,
 }
 
 impl Registered {
@@ -153,196 +162,6 @@ impl Registered {
     /// [`Registered::confidence`] below [`LOW_CONFIDENCE`]: a pose to check by eye.
     pub fn low_confidence(&self) -> bool {
         self.confidence < LOW_CONFIDENCE
-    }
-}
-
-/// Below this [`confidence`] a pose is flagged low-confidence. Set on held-out rendered pairs
-/// (BENCHMARKS.md "Confidence"), not on the LM-O frame.
-pub const LOW_CONFIDENCE: f32 = 0.25;
-
-/// How well `camera_from_model` explains the observation, in [0, 1]: the view score
-/// ([`crate::registration::view_score`], at one voxel) on the prepared clouds — the share
-/// of the model's camera-facing points with an observed point near them, times the share of
-/// observed points near the model. 0 when a cloud is empty.
-pub fn confidence(
-    p: &Prepared,
-    camera_from_model: &RigidTransform,
-    viewpoint: crate::camera::Viewpoint,
-) -> f32 {
-    let Ok(indices) = PairIndex::build(p) else {
-        return 0.0;
-    };
-    let s = indices.view_score(p, camera_from_model, viewpoint);
-    if s.is_finite() {
-        s.clamp(0.0, 1.0)
-    } else {
-        0.0
-    }
-}
-
-/// The k-d trees over a prepared pair's model and target points.
-struct PairIndex {
-    model: crate::knn::KdIndex,
-    target: crate::knn::KdIndex,
-}
-
-impl PairIndex {
-    fn build(p: &Prepared) -> Result<Self, RegisterError> {
-        let index = |points: &[glam::Vec3], what| {
-            crate::knn::KdIndex::build(points).map_err(|e| RegisterError::Prep {
-                what,
-                source: crate::prep::PrepError::from(e),
-            })
-        };
-        Ok(PairIndex {
-            model: index(&p.model.points, "model index")?,
-            target: index(&p.target.points, "target index")?,
-        })
-    }
-
-    /// [`crate::registration::view_score`] of `camera_from_model` at one voxel.
-    fn view_score(
-        &self,
-        p: &Prepared,
-        camera_from_model: &RigidTransform,
-        viewpoint: crate::camera::Viewpoint,
-    ) -> f32 {
-        crate::registration::view_score(
-            &p.model,
-            &self.model,
-            &p.target,
-            &self.target,
-            camera_from_model,
-            p.voxel_size,
-            viewpoint.eye(),
-        )
-    }
-}
-
-/// Rounds of [`refine_icp`].
-pub const REFINE_ROUNDS: usize = 2;
-
-/// The refinement stage: point-to-point ICP at the ICP distance of the model's points that
-/// face the camera under the current pose ([`PointCloud::facing_camera`]; all points when
-/// the model has no normals or the viewpoint is unknown), re-selected after each of [`REFINE_ROUNDS`] rounds. ICP of
-/// the whole model onto the one side a camera sees drifts: from the exact pose of a
-/// noise-free view of the LM-O driller, whole-model ICP moves 3.4° / 11 mm away.
-pub fn refine_icp(
-    p: &Prepared,
-    start: &RigidTransform,
-    viewpoint: crate::camera::Viewpoint,
-) -> Result<RegistrationResult, RegisterError> {
-    let index = crate::knn::KdIndex::build(&p.target.points).map_err(IcpError::from)?;
-    refine_icp_with_index(p, &index, start, viewpoint)
-}
-
-/// [`refine_icp`] with a prebuilt index over `p.target.points`.
-fn refine_icp_with_index(
-    p: &Prepared,
-    target_index: &crate::knn::KdIndex,
-    start: &RigidTransform,
-    viewpoint: crate::camera::Viewpoint,
-) -> Result<RegistrationResult, RegisterError> {
-    let o = IcpOptions::new(p.icp_distance);
-    let mut pose = *start;
-    let mut last = None;
-    let mut iterations = 0;
-    for _ in 0..REFINE_ROUNDS {
-        let facing = p.model.facing_camera(&pose, viewpoint.eye());
-        let source = if facing.len() >= 3 { &facing } else { &p.model };
-        let r = crate::classical::icp::icp_with_index(source, &p.target, target_index, &pose, &o)?;
-        iterations += r.iterations;
-        pose = r.target_from_source;
-        last = Some(r);
-    }
-    let mut r = last.ok_or(RegisterError::Empty {
-        what: "model",
-        when: " for refinement",
-    })?;
-    r.iterations = iterations;
-    Ok(r)
-}
-
-/// [`refine_icp`] from each of `starts`, the best by [`crate::registration::view_score`] at
-/// one voxel (the k-d trees built once for all starts); [`RegisterError::Empty`] with
-/// `what` / `when` when there is no start. Serves [`Refine::IcpFlips`] and
-/// [`Method::IcpMultistart`].
-pub(crate) fn best_refinement(
-    p: &Prepared,
-    starts: impl IntoIterator<Item = RigidTransform>,
-    viewpoint: crate::camera::Viewpoint,
-    what: &'static str,
-    when: &'static str,
-) -> Result<RegistrationResult, RegisterError> {
-    let indices = PairIndex::build(p)?;
-    let mut best: Option<(f32, RegistrationResult)> = None;
-    for start in starts {
-        let r = refine_icp_with_index(p, &indices.target, &start, viewpoint)?;
-        let s = indices.view_score(p, &r.target_from_source, viewpoint);
-        if best.as_ref().is_none_or(|(b, _)| s > *b) {
-            best = Some((s, r));
-        }
-    }
-    best.map(|b| b.1).ok_or(RegisterError::Empty { what, when })
-}
-
-/// [`Refine::IcpFlips`]: [`refine_icp`] from `start` and from `start` turned 180° about each
-/// principal axis of the model (through its centroid), the best by
-/// [`crate::registration::view_score`] at one voxel.
-pub fn refine_with_flips(
-    p: &Prepared,
-    start: &RigidTransform,
-    viewpoint: crate::camera::Viewpoint,
-) -> Result<RegistrationResult, RegisterError> {
-    refine(p, Refine::IcpFlips, start, &[], viewpoint)
-}
-
-/// The identity and the 180° turns about the three principal axes of `points` through their
-/// centroid (model-frame transforms).
-fn principal_flips(points: &[glam::Vec3]) -> Vec<RigidTransform> {
-    let mut out = vec![RigidTransform::IDENTITY];
-    let Some(c) = crate::cloud::centroid(points) else {
-        return out;
-    };
-    let mut cov = nalgebra::Matrix3::<f64>::zeros();
-    for p in points {
-        let d = (*p - c).as_dvec3();
-        let v = nalgebra::Vector3::new(d.x, d.y, d.z);
-        cov += v * v.transpose();
-    }
-    let eig = cov.symmetric_eigen();
-    for k in 0..3 {
-        let a = eig.eigenvectors.column(k);
-        let axis =
-            glam::Vec3::new(a[0] as f32, a[1] as f32, a[2] as f32).normalize_or(glam::Vec3::X);
-        let r = glam::Mat3::from_axis_angle(axis, std::f32::consts::PI);
-        out.push(RigidTransform::new(r, c - r * c));
-    }
-    out
-}
-
-/// The refinement stage of [`register_with`] (and of the npm package's staged job):
-/// [`Refine::Icp`] runs [`refine_icp`] from the method's pose `start`; [`Refine::IcpFlips`]
-/// runs [`refine_icp`] from `start`, from each of the method's `alternatives` (BPNet's
-/// further RANSAC hypotheses, [`crate::net::Prediction::alternatives`]; none for the
-/// classical methods), and from each of those turned 180° about the model's three principal
-/// axes, and keeps the best by [`crate::registration::view_score`].
-pub fn refine(
-    p: &Prepared,
-    how: Refine,
-    start: &RigidTransform,
-    alternatives: &[RigidTransform],
-    viewpoint: crate::camera::Viewpoint,
-) -> Result<RegistrationResult, RegisterError> {
-    match how {
-        Refine::Icp => refine_icp(p, start, viewpoint),
-        Refine::IcpFlips => {
-            let flips = principal_flips(&p.model.points);
-            let starts = std::iter::once(start)
-                .chain(alternatives)
-                .flat_map(|s| flips.iter().map(move |f| *s * *f));
-            best_refinement(p, starts, viewpoint, "model", " for refinement")
-        }
     }
 }
 
@@ -380,8 +199,18 @@ pub struct NetRef<'a> {
 #[derive(Clone, Copy)]
 pub struct NetRef<'a>(std::marker::PhantomData<&'a ()>);
 
-/// [`register_timed`] with a network for the learned methods (`bpnet`). Without one, the
-/// learned methods answer [`RegisterError::MethodUnavailable`].
+impl NetRef<'_> {
+    /// The network's input configuration ([`prepare_for`]).
+    pub fn input(&self) -> Option<&crate::prep::PrepareConfig> {
+        #[cfg(feature = "net")]
+        return Some(self.prepare);
+        #[cfg(not(feature = "net"))]
+        None
+    }
+}
+
+/// [`register_timed`] with a network for the learned methods (`bpnet`, `dcp`); without one
+/// they answer [`RegisterError::MethodUnavailable`]. The stages of [`pipeline`] in one go.
 pub fn register_with(
     model: &PointCloud,
     target: &PointCloud,
@@ -390,39 +219,14 @@ pub fn register_with(
     clock: &mut dyn FnMut() -> f64,
 ) -> Result<Registered, RegisterError> {
     let t0 = clock();
-    let p = prepare(model, target, opts)?;
+    let p = prepare_for(model, target, opts, net.as_ref().and_then(NetRef::input))?;
     let t1 = clock();
-    let (mut result, alternatives) = match (opts.method, net) {
-        #[cfg(feature = "net")]
-        (m @ (Method::Bpnet | Method::Dcp), Some(n)) => dispatch::run_net(model, target, &p, n, m)?,
-        _ => (dispatch::run(&p, opts)?, Vec::new()),
-    };
+    let mut coarse = pipeline::coarse(&p, opts, net)?;
     let t2 = clock();
-    result.time_ms = t2 - t1;
-    let refined = match opts.refine {
-        None => None,
-        Some(how) => {
-            let mut r = refine(
-                &p,
-                how,
-                &result.target_from_source,
-                &alternatives,
-                opts.viewpoint,
-            )?;
-            r.time_ms = clock() - t2;
-            Some(r)
-        }
-    };
-    let best = refined.as_ref().unwrap_or(&result);
-    let confidence = confidence(&p, &best.target_from_source, opts.viewpoint);
-    Ok(Registered {
-        confidence,
-        result,
-        refined,
-        voxel_size: p.voxel_size,
-        max_correspondence_distance: p.icp_distance,
-        model_points: p.model.len(),
-        target_points: p.target.len(),
-        prepare_ms: t1 - t0,
-    })
+    coarse.result.time_ms = t2 - t1;
+    let refined = pipeline::refine(&p, opts, &coarse)?.map(|mut r| {
+        r.time_ms = clock() - t2;
+        r
+    });
+    Ok(pipeline::finish(&p, opts, coarse, refined, t1 - t0))
 }

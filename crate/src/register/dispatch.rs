@@ -197,30 +197,6 @@ fn centroid_alignment(p: &Prepared) -> RigidTransform {
     }
 }
 
-/// BPNet on the raw clouds (it prepares them itself: guidelines 1 and 5); the inlier
-/// statistics on the prepared (voxelised) clouds, at the ICP distance.
-#[cfg(feature = "net")]
-pub(super) fn run_net(
-    model: &crate::cloud::PointCloud,
-    target: &crate::cloud::PointCloud,
-    p: &Prepared,
-    n: super::NetRef<'_>,
-    method: Method,
-) -> Result<(RegistrationResult, Vec<RigidTransform>), RegisterError> {
-    let softmax = n.net.config().matcher == crate::net::Matcher::Softmax;
-    if method == Method::Dcp && !softmax {
-        return Err(RegisterError::MethodUnavailable {
-            method,
-            reason: "these weights are a Sinkhorn (BPNet) network; dcp runs weights trained \
-                     with --matcher softmax --loss pose-mse"
-                .to_owned(),
-        });
-    }
-    let est = crate::net::register::estimate(n.net, model, target, n.prepare, n.device)
-        .map_err(|source| RegisterError::Net { method, source })?;
-    Ok((net_result(p, est.camera_from_model), est.alternatives))
-}
-
 /// The shared result of a learned method's pose.
 #[cfg(feature = "net")]
 pub(crate) fn net_result(p: &Prepared, camera_from_model: RigidTransform) -> RegistrationResult {

@@ -60,6 +60,12 @@ impl Method {
         "idam",
     ];
 
+    /// The methods that run a network on the prepared pair ([`super::Prepared::net`]) —
+    /// BPNet and DCP. (PRNet and IDAM are learned too but not built yet.)
+    pub fn is_learned(self) -> bool {
+        matches!(self, Method::Bpnet | Method::Dcp)
+    }
+
     /// The command-line name.
     pub fn name(self) -> &'static str {
         let i = Self::ALL.iter().position(|&m| m == self).unwrap_or(0);

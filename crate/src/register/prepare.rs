@@ -6,7 +6,7 @@ use glam::Vec3;
 use super::{Method, RegisterError, RegisterOptions};
 use crate::cloud::PointCloud;
 use crate::eval::model_diameter;
-use crate::prep::{estimate_normals, voxel_downsample};
+use crate::prep::{PrepareConfig, PreparedPair, estimate_normals, prepare_pair, voxel_downsample};
 
 /// Voxel size as a fraction of the model diameter when none is given.
 pub const VOXEL_FRACTION_OF_DIAMETER: f32 = 0.03;
@@ -29,11 +29,55 @@ pub struct Prepared {
     pub voxel_size: f32,
     /// The ICP / refinement correspondence distance.
     pub icp_distance: f32,
+    /// For a learned method: the network's input (guidelines 1 and 5: normalised, voxelised
+    /// with one voxel, subsampled to the network's sizes) and the map of its poses back to
+    /// the original units ([`prepare_for`]).
+    pub net: Option<PreparedPair>,
 }
 
 /// Downsamples both clouds with one voxel size and adds the normals `opts.method` needs
 /// (see the [`super`] docs for the defaults and orientations).
 pub fn prepare(
+    model: &PointCloud,
+    target: &PointCloud,
+    opts: &RegisterOptions,
+) -> Result<Prepared, RegisterError> {
+    prepare_for(model, target, opts, None)
+}
+
+/// [`prepare`], and for a learned method (`opts.method` is `bpnet` or `dcp`) with the
+/// network's input configuration `net`, also the network's pair ([`prepare_pair`]) in
+/// [`Prepared::net`]: one preparation for every stage after it.
+pub fn prepare_for(
+    model: &PointCloud,
+    target: &PointCloud,
+    opts: &RegisterOptions,
+    net: Option<&PrepareConfig>,
+) -> Result<Prepared, RegisterError> {
+    let mut p = prepare_method_clouds(model, target, opts)?;
+    if let (true, Some(cfg)) = (opts.method.is_learned(), net) {
+        p.net = Some(prepare_pair(model, target, cfg).map_err(|e| net_prep_error(opts.method, e))?);
+    }
+    Ok(p)
+}
+
+#[cfg(feature = "net")]
+fn net_prep_error(method: Method, e: crate::prep::PrepError) -> RegisterError {
+    RegisterError::Net {
+        method,
+        source: e.into(),
+    }
+}
+
+#[cfg(not(feature = "net"))]
+fn net_prep_error(_: Method, e: crate::prep::PrepError) -> RegisterError {
+    RegisterError::Prep {
+        what: "network input",
+        source: e,
+    }
+}
+
+fn prepare_method_clouds(
     model: &PointCloud,
     target: &PointCloud,
     opts: &RegisterOptions,
@@ -80,6 +124,7 @@ pub fn prepare(
         target: t,
         voxel_size,
         icp_distance,
+        net: None,
     })
 }
 

@@ -1,13 +1,12 @@
 //! One registration, run stage by stage so the JS side can report progress and check an
-//! `AbortSignal` between stages (and, in a Worker, let an abort message in).
+//! `AbortSignal` between stages (and, in a Worker, let an abort message in). The stages are
+//! [`crate::register::pipeline`]'s, the ones `register_with` runs in one go:
 //!
 //! - classical methods (`icp`, `icp-plane`, `icp-multistart`, `fgr`, `ransac`, `teaser`, `ppf`): one stage,
-//!   `register` — [`crate::register::register_with`] itself, preparation and refinement
-//!   included, so the result is the native one;
-//! - `bpnet`: `prepare` (the one-voxel preparation of [`crate::register::prepare`] and the
-//!   network's guideline-1/5 preparation), `network` (forward, hard selection, Kabsch;
-//!   asynchronous readback on WebGPU), then `refine` (point-to-point ICP on the voxelised
-//!   clouds) when asked — the same steps as `register_with`'s BPNet path.
+//!   `register` — [`crate::register::register_with`] itself;
+//! - `bpnet`: `prepare` ([`crate::register::prepare_for`]: the method clouds and the network's
+//!   pair), `network` (forward, selection, Kabsch — asynchronous readback on WebGPU — then
+//!   [`crate::register::pipeline::coarse_from_prediction`]), and `refine` when asked.
 
 use std::rc::Rc;
 
@@ -17,7 +16,9 @@ use super::convert::{Obj, now_ms, result_object};
 use super::engine::Engine;
 use super::error::{Code, WebError, WebResult, register_error};
 use crate::cloud::PointCloud;
-use crate::register::{Method, Prepared, Refine, RegisterOptions, prepare, register_with};
+use crate::register::{
+    Coarse, Method, Prepared, RegisterOptions, Registered, pipeline, prepare_for, register_with,
+};
 use crate::registration::RegistrationResult;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -56,21 +57,10 @@ pub struct Job {
     stages: Vec<Stage>,
     next: usize,
     prepared: Option<Prepared>,
-    #[cfg(feature = "net")]
-    net_pair: Option<crate::prep::PreparedPair>,
-    coarse: Option<RegistrationResult>,
-    /// `register_with`'s confidence of the best pose (the one-stage path).
-    confidence: Option<f32>,
-    /// The network's further hypotheses (camera_from_model), for `icp-flips`.
-    alternatives: Vec<crate::transform::RigidTransform>,
+    coarse: Option<Coarse>,
     refined: Option<RegistrationResult>,
-    correspondences: Option<usize>,
-    /// BPNet's kept matches, 6 floats each (see `result`).
-    matches: Option<Vec<f32>>,
-    voxel_size: f32,
-    max_correspondence_distance: f32,
-    model_points: usize,
-    target_points: usize,
+    /// The one-stage path's whole result.
+    registered: Option<Registered>,
     timings: Timings,
 }
 
@@ -126,18 +116,9 @@ impl Job {
             stages,
             next: 0,
             prepared: None,
-            #[cfg(feature = "net")]
-            net_pair: None,
             coarse: None,
-            confidence: None,
-            alternatives: Vec::new(),
             refined: None,
-            correspondences: None,
-            matches: None,
-            voxel_size: 0.0,
-            max_correspondence_distance: 0.0,
-            model_points: 0,
-            target_points: 0,
+            registered: None,
             timings: Timings::default(),
         })
     }
@@ -189,7 +170,7 @@ impl Job {
         let stage = self.take_stage()?;
         let t0 = now_ms();
         let net = self.engine.require_net()?;
-        let pair = self.net_pair.as_ref().ok_or_else(order)?;
+        let pair = self.network_pair()?;
         let p = net
             .predict_async(
                 &pair.source.points,
@@ -198,7 +179,7 @@ impl Job {
             )
             .await
             .map_err(super::error::net_error)?;
-        self.finish_network(p)?;
+        self.finish_network(&p)?;
         self.account(stage, now_ms() - t0);
         Ok(())
     }
@@ -226,36 +207,30 @@ impl Job {
         self.timings.prepare = r.prepare_ms;
         self.timings.method = r.result.time_ms;
         self.timings.refine = r.refined.as_ref().map_or(0.0, |f| f.time_ms);
-        self.voxel_size = r.voxel_size;
-        self.max_correspondence_distance = r.max_correspondence_distance;
-        self.model_points = r.model_points;
-        self.target_points = r.target_points;
-        self.confidence = Some(r.confidence);
-        self.coarse = Some(r.result);
-        self.refined = r.refined;
+        self.registered = Some(r);
         Ok(())
     }
 
     fn run_prepare(&mut self) -> WebResult<()> {
-        let p = prepare(&self.model, &self.target, &self.opts).map_err(register_error)?;
-        self.voxel_size = p.voxel_size;
-        self.max_correspondence_distance = p.icp_distance;
-        self.model_points = p.model.len();
-        self.target_points = p.target.len();
         #[cfg(feature = "net")]
-        {
-            let pair = crate::prep::prepare_pair(&self.model, &self.target, &self.net_prepare)
-                .map_err(|e| super::error::net_error(e.into()))?;
-            self.net_pair = Some(pair);
-        }
+        let net = Some(&self.net_prepare);
+        #[cfg(not(feature = "net"))]
+        let net = None;
+        let p = prepare_for(&self.model, &self.target, &self.opts, net).map_err(register_error)?;
         self.prepared = Some(p);
         Ok(())
     }
 
     #[cfg(feature = "net")]
+    fn network_pair(&self) -> WebResult<&crate::prep::PreparedPair> {
+        let p = self.prepared.as_ref().ok_or_else(order)?;
+        pipeline::network_pair(p, self.opts.method).map_err(register_error)
+    }
+
+    #[cfg(feature = "net")]
     fn run_network_cpu(&mut self) -> WebResult<()> {
         let net = self.engine.require_net()?;
-        let pair = self.net_pair.as_ref().ok_or_else(order)?;
+        let pair = self.network_pair()?;
         let p = net
             .predict(
                 &pair.source.points,
@@ -263,47 +238,22 @@ impl Job {
                 &self.engine.device,
             )
             .map_err(super::error::net_error)?;
-        self.finish_network(p)
+        self.finish_network(&p)
     }
 
-    /// The pose in original units and its inlier statistics on the voxelised clouds at the
-    /// ICP distance (as `register_with`'s BPNet path).
     #[cfg(feature = "net")]
-    fn finish_network(&mut self, p: crate::net::Prediction) -> WebResult<()> {
-        let pair = self.net_pair.as_ref().ok_or_else(order)?;
+    fn finish_network(&mut self, p: &crate::net::Prediction) -> WebResult<()> {
         let prepared = self.prepared.as_ref().ok_or_else(order)?;
-        let camera_from_model = pair.normalisation.to_original(&p.target_from_source);
-        self.coarse = Some(crate::register::net_result(prepared, camera_from_model));
-        self.alternatives = p
-            .alternatives
-            .iter()
-            .map(|a| pair.normalisation.to_original(a))
-            .collect();
-        self.correspondences = Some(p.correspondences);
-        // Each kept match as its model-frame source point and camera-frame target point.
-        let (m, t) = (pair.normalisation.model(), pair.normalisation.target());
-        let mut segments = Vec::with_capacity(p.matches.len() * 6);
-        for &(i, j) in &p.matches {
-            let (Some(&s), Some(&q)) = (
-                pair.source.points.get(i as usize),
-                pair.target.points.get(j as usize),
-            ) else {
-                continue;
-            };
-            segments.extend_from_slice(&m.invert_point(s).to_array());
-            segments.extend_from_slice(&t.invert_point(q).to_array());
-        }
-        self.matches = Some(segments);
+        let coarse = pipeline::coarse_from_prediction(prepared, self.opts.method, p)
+            .map_err(register_error)?;
+        self.coarse = Some(coarse);
         Ok(())
     }
 
     fn run_refine(&mut self) -> WebResult<()> {
         let p = self.prepared.as_ref().ok_or_else(order)?;
         let coarse = self.coarse.as_ref().ok_or_else(order)?;
-        let (start, view) = (&coarse.target_from_source, self.opts.viewpoint);
-        let how = self.opts.refine.unwrap_or(Refine::Icp);
-        let r = crate::register::refine(p, how, start, &self.alternatives, view);
-        self.refined = Some(r.map_err(register_error)?);
+        self.refined = pipeline::refine(p, &self.opts, coarse).map_err(register_error)?;
         Ok(())
     }
 
@@ -315,15 +265,17 @@ impl Job {
                 "the registration has stages left to run",
             ));
         }
-        let coarse = self.coarse.as_ref().ok_or_else(order)?;
-        let best = self.refined.as_ref().unwrap_or(coarse);
-        let confidence = match (self.confidence, &self.prepared) {
-            (Some(c), _) => c,
-            (None, Some(p)) => {
-                crate::register::confidence(p, &best.target_from_source, self.opts.viewpoint)
+        let staged;
+        let r = match &self.registered {
+            Some(r) => r,
+            None => {
+                let p = self.prepared.as_ref().ok_or_else(order)?;
+                let coarse = self.coarse.clone().ok_or_else(order)?;
+                staged = pipeline::finish(p, &self.opts, coarse, self.refined.clone(), 0.0);
+                &staged
             }
-            (None, None) => 0.0,
         };
+        let confidence = r.confidence;
         let t = &self.timings;
         let timings = Obj::new()
             .set("prepare", t.prepare)
@@ -331,7 +283,7 @@ impl Job {
             .set("refine", t.refine)
             .set("total", t.prepare + t.method + t.refine)
             .done();
-        let mut o = result_object(best)
+        let mut o = result_object(r.best())
             .set("method", self.opts.method.name())
             .set(
                 "refine",
@@ -341,27 +293,28 @@ impl Job {
                 },
             )
             .set("backend", self.engine.backend.name())
-            .set("voxelSize", self.voxel_size as f64)
+            .set("voxelSize", r.voxel_size as f64)
             .set(
                 "maxCorrespondenceDistance",
-                self.max_correspondence_distance as f64,
+                r.max_correspondence_distance as f64,
             )
-            .set("modelPoints", self.model_points as f64)
-            .set("targetPoints", self.target_points as f64)
+            .set("modelPoints", r.model_points as f64)
+            .set("targetPoints", r.target_points as f64)
             .set("confidence", confidence as f64)
-            .set(
-                "lowConfidence",
-                confidence < crate::register::LOW_CONFIDENCE,
-            )
+            .set("lowConfidence", r.low_confidence())
             .set("timingsMs", timings);
-        if let Some(c) = self.correspondences {
+        if let Some(c) = r.correspondences {
             o = o.set("correspondences", c as f64);
+            // Each kept match as its model-frame source point and camera-frame target point.
+            let segments: Vec<f32> = r
+                .matches
+                .iter()
+                .flat_map(|(s, q)| s.to_array().into_iter().chain(q.to_array()))
+                .collect();
+            o = o.f32s("matches", &segments);
         }
-        if let Some(m) = &self.matches {
-            o = o.f32s("matches", m);
-        }
-        if self.refined.is_some() {
-            o = o.set("coarse", result_object(coarse).done());
+        if r.refined.is_some() {
+            o = o.set("coarse", result_object(&r.result).done());
         }
         Ok(o.done())
     }

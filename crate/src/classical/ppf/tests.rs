@@ -183,6 +183,7 @@ fn refinement_problem(
         target: scene,
         voxel_size: 0.03 * d,
         icp_distance: 0.09 * d,
+        net: None,
     };
     (p, pose, d)
 }

@@ -1,0 +1,169 @@
+//! One registration in stages — [`super::prepare_for`] → [`coarse`] → [`refine`] →
+//! [`finish`]. [`super::register_with`] runs them in one go; the npm package's job runs them
+//! one at a time (progress between stages, an `AbortSignal` checked, and on WebGPU the
+//! network's readback awaited: [`coarse_from_prediction`] after
+//! [`crate::net::Bpnet::predict_async`]).
+
+use glam::Vec3;
+
+use super::refine::confidence;
+use super::{Method, NetRef, Prepared, RegisterError, RegisterOptions, Registered, dispatch};
+use crate::registration::RegistrationResult;
+use crate::transform::RigidTransform;
+
+/// What the method found, before refinement.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Coarse {
+    /// The method's pose (`camera_from_model`) and its inlier statistics on the prepared
+    /// clouds at the ICP distance.
+    pub result: RegistrationResult,
+    /// Further hypotheses (`camera_from_model`) the [`super::Refine::IcpFlips`] refinement
+    /// also starts from: BPNet's further RANSAC poses; none for the classical methods.
+    pub alternatives: Vec<RigidTransform>,
+    /// A learned method's correspondences that went into its pose.
+    pub correspondences: Option<usize>,
+    /// A learned method's kept matches as (model-frame point, camera-frame point).
+    pub matches: Vec<(Vec3, Vec3)>,
+}
+
+impl Coarse {
+    fn classical(result: RegistrationResult) -> Self {
+        Coarse {
+            result,
+            alternatives: Vec::new(),
+            correspondences: None,
+            matches: Vec::new(),
+        }
+    }
+}
+
+/// The coarse stage: the method of `opts` on the prepared clouds; the learned methods on
+/// [`Prepared::net`] with `net` (CPU device: a synchronous readback).
+pub fn coarse(
+    p: &Prepared,
+    opts: &RegisterOptions,
+    net: Option<NetRef<'_>>,
+) -> Result<Coarse, RegisterError> {
+    match (opts.method.is_learned(), net) {
+        #[cfg(feature = "net")]
+        (true, Some(n)) => {
+            check_network(opts.method, n.net)?;
+            let pair = network_pair(p, opts.method)?;
+            let prediction = n
+                .net
+                .predict(&pair.source.points, &pair.target.points, n.device)
+                .map_err(|source| RegisterError::Net {
+                    method: opts.method,
+                    source,
+                })?;
+            coarse_from_prediction(p, opts.method, &prediction)
+        }
+        _ => {
+            #[cfg(not(feature = "net"))]
+            let _ = net;
+            Ok(Coarse::classical(dispatch::run(p, opts)?))
+        }
+    }
+}
+
+/// The network's input of a learned method's registration: [`Prepared::net`].
+pub fn network_pair(
+    p: &Prepared,
+    method: Method,
+) -> Result<&crate::prep::PreparedPair, RegisterError> {
+    p.net
+        .as_ref()
+        .ok_or_else(|| RegisterError::MethodUnavailable {
+            method,
+            reason: "the clouds were prepared without the network's input configuration \
+                     (prepare_for with the network's PrepareConfig)"
+                .to_owned(),
+        })
+}
+
+/// DCP runs softmax-matcher weights, BPNet Sinkhorn ones: the other pairing is refused.
+#[cfg(feature = "net")]
+pub fn check_network(method: Method, net: &crate::net::Bpnet) -> Result<(), RegisterError> {
+    let softmax = net.config().matcher == crate::net::Matcher::Softmax;
+    if method == Method::Dcp && !softmax {
+        return Err(RegisterError::MethodUnavailable {
+            method,
+            reason: "these weights are a Sinkhorn (BPNet) network; dcp runs weights trained \
+                     with --matcher softmax --loss pose-mse"
+                .to_owned(),
+        });
+    }
+    Ok(())
+}
+
+/// The coarse stage of a learned method from the network's prediction on [`Prepared::net`]:
+/// the pose and hypotheses in original units, the inlier statistics on the prepared clouds.
+#[cfg(feature = "net")]
+pub fn coarse_from_prediction(
+    p: &Prepared,
+    method: Method,
+    prediction: &crate::net::Prediction,
+) -> Result<Coarse, RegisterError> {
+    let pair = network_pair(p, method)?;
+    let to_original = |pose| pair.normalisation.to_original(pose);
+    let (m, t) = (pair.normalisation.model(), pair.normalisation.target());
+    let matches = prediction
+        .matches
+        .iter()
+        .filter_map(|&(i, j)| {
+            let s = pair.source.points.get(i as usize)?;
+            let q = pair.target.points.get(j as usize)?;
+            Some((m.invert_point(*s), t.invert_point(*q)))
+        })
+        .collect();
+    Ok(Coarse {
+        result: dispatch::net_result(p, to_original(&prediction.target_from_source)),
+        alternatives: prediction.alternatives.iter().map(to_original).collect(),
+        correspondences: Some(prediction.correspondences),
+        matches,
+    })
+}
+
+/// The refinement stage: [`super::refine`] from the coarse pose and its hypotheses when
+/// `opts.refine` asks for one.
+pub fn refine(
+    p: &Prepared,
+    opts: &RegisterOptions,
+    coarse: &Coarse,
+) -> Result<Option<RegistrationResult>, RegisterError> {
+    opts.refine
+        .map(|how| {
+            super::refine(
+                p,
+                how,
+                &coarse.result.target_from_source,
+                &coarse.alternatives,
+                opts.viewpoint,
+            )
+        })
+        .transpose()
+}
+
+/// The last stage: the result, with the [`confidence`] of the best pose.
+pub fn finish(
+    p: &Prepared,
+    opts: &RegisterOptions,
+    coarse: Coarse,
+    refined: Option<RegistrationResult>,
+    prepare_ms: f64,
+) -> Registered {
+    let best = refined.as_ref().unwrap_or(&coarse.result);
+    let confidence = confidence(p, &best.target_from_source, opts.viewpoint);
+    Registered {
+        confidence,
+        result: coarse.result,
+        refined,
+        voxel_size: p.voxel_size,
+        max_correspondence_distance: p.icp_distance,
+        model_points: p.model.len(),
+        target_points: p.target.len(),
+        prepare_ms,
+        correspondences: coarse.correspondences,
+        matches: coarse.matches,
+    }
+}

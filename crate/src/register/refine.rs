@@ -1,0 +1,199 @@
+//! The refinement stage and the confidence of a pose: camera-facing ICP, its multi-start form
+//! (the method's hypotheses and the model's principal-axis flips, the best by view score), and
+//! the view score at one voxel that every registration reports.
+
+use super::{Prepared, Refine, RegisterError};
+use crate::classical::icp::{IcpError, IcpOptions};
+use crate::registration::RegistrationResult;
+use crate::transform::RigidTransform;
+
+/// Below this [`confidence`] a pose is flagged low-confidence. Set on held-out rendered pairs
+/// (BENCHMARKS.md "Confidence"), not on the LM-O frame.
+pub const LOW_CONFIDENCE: f32 = 0.25;
+
+/// How well `camera_from_model` explains the observation, in [0, 1]: the view score
+/// ([`crate::registration::view_score`], at one voxel) on the prepared clouds — the share
+/// of the model's camera-facing points with an observed point near them, times the share of
+/// observed points near the model. 0 when a cloud is empty.
+pub fn confidence(
+    p: &Prepared,
+    camera_from_model: &RigidTransform,
+    viewpoint: crate::camera::Viewpoint,
+) -> f32 {
+    let Ok(indices) = PairIndex::build(p) else {
+        return 0.0;
+    };
+    let s = indices.view_score(p, camera_from_model, viewpoint);
+    if s.is_finite() {
+        s.clamp(0.0, 1.0)
+    } else {
+        0.0
+    }
+}
+
+/// The k-d trees over a prepared pair's model and target points.
+struct PairIndex {
+    model: crate::knn::KdIndex,
+    target: crate::knn::KdIndex,
+}
+
+impl PairIndex {
+    fn build(p: &Prepared) -> Result<Self, RegisterError> {
+        let index = |points: &[glam::Vec3], what| {
+            crate::knn::KdIndex::build(points).map_err(|e| RegisterError::Prep {
+                what,
+                source: crate::prep::PrepError::from(e),
+            })
+        };
+        Ok(PairIndex {
+            model: index(&p.model.points, "model index")?,
+            target: index(&p.target.points, "target index")?,
+        })
+    }
+
+    /// [`crate::registration::view_score`] of `camera_from_model` at one voxel.
+    fn view_score(
+        &self,
+        p: &Prepared,
+        camera_from_model: &RigidTransform,
+        viewpoint: crate::camera::Viewpoint,
+    ) -> f32 {
+        crate::registration::view_score(
+            &p.model,
+            &self.model,
+            &p.target,
+            &self.target,
+            camera_from_model,
+            p.voxel_size,
+            viewpoint.eye(),
+        )
+    }
+}
+
+/// Rounds of [`refine_icp`].
+pub const REFINE_ROUNDS: usize = 2;
+
+/// The refinement stage: point-to-point ICP at the ICP distance of the model's points that
+/// face the camera under the current pose ([`crate::cloud::PointCloud::facing_camera`]; all points when
+/// the model has no normals or the viewpoint is unknown), re-selected after each of [`REFINE_ROUNDS`] rounds. ICP of
+/// the whole model onto the one side a camera sees drifts: from the exact pose of a
+/// noise-free view of the LM-O driller, whole-model ICP moves 3.4° / 11 mm away.
+pub fn refine_icp(
+    p: &Prepared,
+    start: &RigidTransform,
+    viewpoint: crate::camera::Viewpoint,
+) -> Result<RegistrationResult, RegisterError> {
+    let index = crate::knn::KdIndex::build(&p.target.points).map_err(IcpError::from)?;
+    refine_icp_with_index(p, &index, start, viewpoint)
+}
+
+/// [`refine_icp`] with a prebuilt index over `p.target.points`.
+fn refine_icp_with_index(
+    p: &Prepared,
+    target_index: &crate::knn::KdIndex,
+    start: &RigidTransform,
+    viewpoint: crate::camera::Viewpoint,
+) -> Result<RegistrationResult, RegisterError> {
+    let o = IcpOptions::new(p.icp_distance);
+    let mut pose = *start;
+    let mut last = None;
+    let mut iterations = 0;
+    for _ in 0..REFINE_ROUNDS {
+        let facing = p.model.facing_camera(&pose, viewpoint.eye());
+        let source = if facing.len() >= 3 { &facing } else { &p.model };
+        let r = crate::classical::icp::icp_with_index(source, &p.target, target_index, &pose, &o)?;
+        iterations += r.iterations;
+        pose = r.target_from_source;
+        last = Some(r);
+    }
+    let mut r = last.ok_or(RegisterError::Empty {
+        what: "model",
+        when: " for refinement",
+    })?;
+    r.iterations = iterations;
+    Ok(r)
+}
+
+/// [`refine_icp`] from each of `starts`, the best by [`crate::registration::view_score`] at
+/// one voxel (the k-d trees built once for all starts); [`RegisterError::Empty`] with
+/// `what` / `when` when there is no start. Serves [`Refine::IcpFlips`] and
+/// [`Method::IcpMultistart`].
+pub(crate) fn best_refinement(
+    p: &Prepared,
+    starts: impl IntoIterator<Item = RigidTransform>,
+    viewpoint: crate::camera::Viewpoint,
+    what: &'static str,
+    when: &'static str,
+) -> Result<RegistrationResult, RegisterError> {
+    let indices = PairIndex::build(p)?;
+    let mut best: Option<(f32, RegistrationResult)> = None;
+    for start in starts {
+        let r = refine_icp_with_index(p, &indices.target, &start, viewpoint)?;
+        let s = indices.view_score(p, &r.target_from_source, viewpoint);
+        if best.as_ref().is_none_or(|(b, _)| s > *b) {
+            best = Some((s, r));
+        }
+    }
+    best.map(|b| b.1).ok_or(RegisterError::Empty { what, when })
+}
+
+/// [`Refine::IcpFlips`]: [`refine_icp`] from `start` and from `start` turned 180° about each
+/// principal axis of the model (through its centroid), the best by
+/// [`crate::registration::view_score`] at one voxel.
+pub fn refine_with_flips(
+    p: &Prepared,
+    start: &RigidTransform,
+    viewpoint: crate::camera::Viewpoint,
+) -> Result<RegistrationResult, RegisterError> {
+    refine(p, Refine::IcpFlips, start, &[], viewpoint)
+}
+
+/// The identity and the 180° turns about the three principal axes of `points` through their
+/// centroid (model-frame transforms).
+fn principal_flips(points: &[glam::Vec3]) -> Vec<RigidTransform> {
+    let mut out = vec![RigidTransform::IDENTITY];
+    let Some(c) = crate::cloud::centroid(points) else {
+        return out;
+    };
+    let mut cov = nalgebra::Matrix3::<f64>::zeros();
+    for p in points {
+        let d = (*p - c).as_dvec3();
+        let v = nalgebra::Vector3::new(d.x, d.y, d.z);
+        cov += v * v.transpose();
+    }
+    let eig = cov.symmetric_eigen();
+    for k in 0..3 {
+        let a = eig.eigenvectors.column(k);
+        let axis =
+            glam::Vec3::new(a[0] as f32, a[1] as f32, a[2] as f32).normalize_or(glam::Vec3::X);
+        let r = glam::Mat3::from_axis_angle(axis, std::f32::consts::PI);
+        out.push(RigidTransform::new(r, c - r * c));
+    }
+    out
+}
+
+/// The refinement stage ([`super::pipeline::refine`], run by [`super::register_with`] and the
+/// npm package's staged job):
+/// [`Refine::Icp`] runs [`refine_icp`] from the method's pose `start`; [`Refine::IcpFlips`]
+/// runs [`refine_icp`] from `start`, from each of the method's `alternatives` (BPNet's
+/// further RANSAC hypotheses, [`crate::net::Prediction::alternatives`]; none for the
+/// classical methods), and from each of those turned 180° about the model's three principal
+/// axes, and keeps the best by [`crate::registration::view_score`].
+pub fn refine(
+    p: &Prepared,
+    how: Refine,
+    start: &RigidTransform,
+    alternatives: &[RigidTransform],
+    viewpoint: crate::camera::Viewpoint,
+) -> Result<RegistrationResult, RegisterError> {
+    match how {
+        Refine::Icp => refine_icp(p, start, viewpoint),
+        Refine::IcpFlips => {
+            let flips = principal_flips(&p.model.points);
+            let starts = std::iter::once(start)
+                .chain(alternatives)
+                .flat_map(|s| flips.iter().map(move |f| *s * *f));
+            best_refinement(p, starts, viewpoint, "model", " for refinement")
+        }
+    }
+}
