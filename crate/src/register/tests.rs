@@ -289,6 +289,51 @@ fn bpnet_on_lmo_returns_a_rigid_pose_in_camera_units_and_needs_a_network() {
 }
 
 #[test]
+fn the_stages_one_at_a_time_give_register_with_bit_for_bit() {
+    // BPNet + icp-flips on LM-O, stage by stage as the npm job runs them (the network's
+    // prediction handed to coarse_from_prediction, as after an asynchronous readback).
+    use crate::net::{cpu, fixture};
+    let (model, target, _) = lmo();
+    let opts = RegisterOptions {
+        method: Method::Bpnet,
+        refine: Some(Refine::IcpFlips),
+        ..Default::default()
+    };
+    let device = cpu();
+    let (net, _) =
+        crate::net::weights::from_bytes(fixture::WEIGHTS, Some(&fixture::tiny_config()), &device)
+            .unwrap();
+    let input = crate::prep::PrepareConfig::default();
+    let n = NetRef {
+        net: &net,
+        device: &device,
+        prepare: &input,
+    };
+    let whole = register_with(&model, &target, &opts, Some(n), &mut || 0.0).unwrap();
+
+    let p = prepare_for(&model, &target, &opts, Some(&input)).unwrap();
+    assert!(prepare(&model, &target, &opts).unwrap().net.is_none());
+    let pair = pipeline::network_pair(&p, opts.method).unwrap();
+    let prediction = net
+        .predict(&pair.source.points, &pair.target.points, &device)
+        .unwrap();
+    let coarse = pipeline::coarse_from_prediction(&p, opts.method, &prediction).unwrap();
+    assert_eq!(coarse, pipeline::coarse(&p, &opts, Some(n)).unwrap());
+    assert_eq!(coarse.correspondences, Some(prediction.correspondences));
+    assert_eq!(coarse.matches.len(), prediction.matches.len());
+    assert_eq!(coarse.alternatives.len(), prediction.alternatives.len());
+    let refined = pipeline::refine(&p, &opts, &coarse).unwrap();
+    let staged = pipeline::finish(&p, &opts, coarse, refined, 0.0);
+    assert_eq!(staged, whole);
+    assert!(staged.refined.is_some() && staged.correspondences.is_some());
+
+    // Without the network's pair the learned stage says what is missing.
+    let bare = prepare(&model, &target, &opts).unwrap();
+    let err = pipeline::coarse(&bare, &opts, Some(n)).unwrap_err();
+    assert!(err.to_string().contains("prepare_for"), "{err}");
+}
+
+#[test]
 fn super_fibonacci_rotations_cover_so3() {
     use rand::SeedableRng;
     let starts = super::dispatch::super_fibonacci(super::dispatch::MULTISTART_ROTATIONS);
