@@ -4,7 +4,7 @@ use burn::module::Module;
 use glam::Vec3;
 use serde::Serialize;
 
-use super::{Bpnet, BpnetConfig, NetError, cpu};
+use super::{BpnetConfig, NetError, cpu};
 
 /// Points on a unit sphere (a Fibonacci lattice): timing does not depend on the values.
 pub fn sphere(n: usize, phase: f32) -> Vec<Vec3> {
@@ -48,7 +48,7 @@ pub fn bench_forward(
 ) -> Result<ForwardBench, NetError> {
     let device = cpu();
     device.seed(0);
-    let net = Bpnet::new(config, &device)?;
+    let net = config.init(&device)?;
     let (s, t) = (sphere(n, 0.0), sphere(m, 0.3));
     let (mut times, mut tensor_times) = (Vec::new(), Vec::new());
     for i in 0..=repeat.max(1) {

@@ -19,7 +19,7 @@ use super::vector;
 /// Hard selection falls back to the most confident columns below this many matches.
 pub const MIN_MATCHES: usize = 16;
 
-/// Held while a network's parameters are drawn ([`Bpnet::new`], [`Bpnet::seeded`]).
+/// Held while a network's parameters are drawn ([`BpnetConfig::init`], [`Bpnet::seeded`]).
 static INIT: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
 /// Pose hypotheses of RANSAC selection, the first included ([`Prediction::alternatives`]).
@@ -140,11 +140,11 @@ pub struct Prediction {
 }
 
 impl Bpnet {
-    /// Fresh weights (burn's default initialisers: PyTorch's for linear layers), drawn from
-    /// the device's random stream.
-    pub fn new(config: &BpnetConfig, device: &Device) -> Result<Self, NetError> {
+    /// Fresh weights ([`BpnetConfig::init`]), drawn while no other network in this process
+    /// is being initialised (the device's random stream is shared by every thread).
+    pub(super) fn init(config: &BpnetConfig, device: &Device) -> Result<Self, NetError> {
         let _one_at_a_time = INIT.lock().unwrap_or_else(|e| e.into_inner());
-        Self::init(config, device)
+        Self::build(config, device)
     }
 
     /// Fresh weights that are a function of `seed` alone: the device's stream is seeded and
@@ -153,14 +153,14 @@ impl Bpnet {
     pub fn seeded(config: &BpnetConfig, device: &Device, seed: u64) -> Result<Self, NetError> {
         let _one_at_a_time = INIT.lock().unwrap_or_else(|e| e.into_inner());
         device.seed(seed);
-        Self::init(config, device)
+        Self::build(config, device)
     }
 
-    fn init(config: &BpnetConfig, device: &Device) -> Result<Self, NetError> {
-        config.validate().map_err(NetError::Config)?;
+    fn build(config: &BpnetConfig, device: &Device) -> Result<Self, NetError> {
+        config.validate()?;
         Ok(Bpnet {
-            embed: Dgcnn::new(config, device),
-            pointer: Transformer::new(config, device),
+            embed: config.dgcnn().init(device),
+            pointer: config.transformer().init(device),
             config: config.clone(),
         })
     }
@@ -169,8 +169,40 @@ impl Bpnet {
         &self.config
     }
 
-    /// Final per-point features: `relu(emb + Δ)`, `([B, N, d], [B, M, d])`. Batch norm sees
-    /// each cloud's batch separately (as the reference, which embeds them in two calls).
+    /// The network as the paper reads, to the log matching probabilities (the tensor version
+    /// training differentiates; inference reads [`Bpnet::scores`] back and runs
+    /// [`Bpnet::log_probabilities`] on the host):
+    /// DGCNN embedding → transformer → score map → Sinkhorn with an outlier bin (guideline 4;
+    /// batch norm with current statistics throughout, guideline 2).
+    ///
+    /// # Shapes
+    /// - `input`: source `[B, N, 3]`, target `[B, M, 3]` (normalised, guideline 1; voxelised
+    ///   with one voxel and `N > M`, guideline 5) with their k-NN graphs `[B, N, k]`, `[B, M, k]`
+    /// - output: Sinkhorn `[B, N + 1, M + 1]` (the bins last) or softmax `[B, N, M]`
+    pub fn forward(&self, input: NetInput) -> Tensor<3> {
+        let scores = self.scores(input);
+        match self.config().matcher {
+            Matcher::Sinkhorn => log_sinkhorn(scores, &self.config().sinkhorn),
+            Matcher::Softmax => log_softmax(scores, 2),
+        }
+    }
+
+    /// The score map `S = f_src f_tgtᵀ / √d` of the final features ([`Bpnet::features`]).
+    ///
+    /// # Shapes
+    /// `input` as [`Bpnet::forward`] → `[B, N, M]`.
+    pub fn scores(&self, input: NetInput) -> Tensor<3> {
+        let (src, tgt) = self.features(input);
+        let d = src.dims()[2] as f64;
+        src.matmul(tgt.swap_dims(1, 2)).div_scalar(d.sqrt())
+    }
+
+    /// Final per-point features `relu(emb + Δ)`: the DGCNN embedding of each cloud (batch
+    /// norm sees each cloud's batch separately, as the reference, which embeds them in two
+    /// calls) plus the transformer's residual of each cloud decoded against the other.
+    ///
+    /// # Shapes
+    /// `input` as [`Bpnet::forward`] → `([B, N, d], [B, M, d])`.
     pub fn features(&self, input: NetInput) -> (Tensor<3>, Tensor<3>) {
         let src = self
             .embed
@@ -180,23 +212,6 @@ impl Bpnet {
             .forward(input.target, input.target_graph, input.target_edges);
         let (d_src, d_tgt) = self.pointer.forward(src.clone(), tgt.clone());
         (relu(src + d_src), relu(tgt + d_tgt))
-    }
-
-    /// `S = f_src f_tgtᵀ / √d`: `[B, N, M]`.
-    pub fn scores(&self, input: NetInput) -> Tensor<3> {
-        let (src, tgt) = self.features(input);
-        let d = src.dims()[2] as f64;
-        src.matmul(tgt.swap_dims(1, 2)).div_scalar(d.sqrt())
-    }
-
-    /// Log matching probabilities: Sinkhorn `[B, N + 1, M + 1]` (bins last) or softmax
-    /// `[B, N, M]`.
-    pub fn forward(&self, input: NetInput) -> Tensor<3> {
-        let scores = self.scores(input);
-        match self.config().matcher {
-            Matcher::Sinkhorn => log_sinkhorn(scores, &self.config().sinkhorn),
-            Matcher::Softmax => log_softmax(scores, 2),
-        }
     }
 
     /// The log matching probabilities of one pair from its read-back score map (`n × m`,

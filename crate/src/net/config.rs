@@ -1,6 +1,13 @@
 //! The network's configuration: sizes, the ablation switches, and the two named presets.
 
+use burn::tensor::Device;
 use serde::{Deserialize, Serialize};
+
+use super::NetError;
+use super::bpnet::Bpnet;
+use super::dgcnn::DgcnnConfig;
+use super::norm::NormConfig;
+use super::transformer::TransformerConfig;
 
 /// How batch norm normalises (guideline 2).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -174,6 +181,23 @@ impl InputConfig {
 /// header cannot size them.
 pub const MAX_K: usize = 128;
 
+/// Why a [`BpnetConfig`] does not make a network ([`BpnetConfig::validate`]).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ConfigError {
+    #[error("k must be in 1..={MAX_K} (found {k})")]
+    K { k: usize },
+    #[error("channel counts must be positive")]
+    ZeroChannels,
+    #[error("heads ({heads}) must divide emb_dims ({emb_dims})")]
+    Heads { heads: usize, emb_dims: usize },
+    #[error("sinkhorn needs iterations > 0, a positive lambda and a finite bin score")]
+    Sinkhorn,
+    #[error("input needs at least 3 points per cloud and a positive voxel size")]
+    Input,
+    #[error("hard_threshold must be in [0, 1) (found {value})")]
+    HardThreshold { value: f32 },
+}
+
 /// BPNet's configuration. `Default` is [`BpnetConfig::small`].
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct BpnetConfig {
@@ -278,41 +302,77 @@ impl BpnetConfig {
         total + self.concat_dims() as u128 * d + 3 * 4 * d * d + 2 * 2 * d * ff
     }
 
+    /// Fresh weights for these sizes on `device` (burn's default initialisers: PyTorch's for
+    /// linear layers), drawn from the device's random stream ([`Bpnet::seeded`] for weights
+    /// that are a function of a seed).
+    pub fn init(&self, device: &Device) -> Result<Bpnet, NetError> {
+        Bpnet::init(self, device)
+    }
+
+    /// DGCNN's part of these sizes.
+    pub fn dgcnn(&self) -> DgcnnConfig {
+        DgcnnConfig {
+            k: self.k,
+            edge_features: self.edge_features,
+            edge_channels: self.edge_channels,
+            emb_dims: self.emb_dims,
+            norm: self.norm(),
+        }
+    }
+
+    /// The transformer's part.
+    pub fn transformer(&self) -> TransformerConfig {
+        TransformerConfig {
+            d: self.emb_dims,
+            heads: self.heads,
+            ff: self.ff_dims,
+        }
+    }
+
+    /// Every batch norm's switch and constants.
+    pub fn norm(&self) -> NormConfig {
+        NormConfig {
+            mode: self.bn,
+            epsilon: self.bn_eps,
+            momentum: self.bn_momentum,
+        }
+    }
+
     /// Width of DGCNN's concatenated per-layer maxima.
     pub fn concat_dims(&self) -> usize {
         self.edge_channels.iter().sum()
     }
 
     /// Checks the sizes make a network.
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), ConfigError> {
         if !(1..=MAX_K).contains(&self.k) {
-            return Err(format!("k must be in 1..={MAX_K} (found {})", self.k));
+            return Err(ConfigError::K { k: self.k });
         }
         if self.edge_channels.contains(&0) || self.emb_dims == 0 || self.ff_dims == 0 {
-            return Err("channel counts must be positive".into());
+            return Err(ConfigError::ZeroChannels);
         }
         if self.heads == 0 || self.emb_dims % self.heads != 0 {
-            return Err(format!(
-                "heads ({}) must divide emb_dims ({})",
-                self.heads, self.emb_dims
-            ));
+            return Err(ConfigError::Heads {
+                heads: self.heads,
+                emb_dims: self.emb_dims,
+            });
         }
         let s = &self.sinkhorn;
         if s.iterations == 0
             || !(s.lambda.is_finite() && s.lambda > 0.0)
             || !s.bin_score.is_finite()
         {
-            return Err(
-                "sinkhorn needs iterations > 0, a positive lambda and a finite bin score".into(),
-            );
+            return Err(ConfigError::Sinkhorn);
         }
         let i = &self.input;
         if i.num_source < 3 || i.num_target < 3 || !(i.voxel_size.is_finite() && i.voxel_size > 0.0)
         {
-            return Err("input needs at least 3 points per cloud and a positive voxel size".into());
+            return Err(ConfigError::Input);
         }
         if !(0.0..1.0).contains(&self.hard_threshold) {
-            return Err("hard_threshold must be in [0, 1)".into());
+            return Err(ConfigError::HardThreshold {
+                value: self.hard_threshold,
+            });
         }
         Ok(())
     }
@@ -375,7 +435,14 @@ mod tests {
     fn validation_names_the_problem() {
         let mut c = BpnetConfig::small();
         c.heads = 5;
-        assert!(c.validate().unwrap_err().contains("heads"));
+        assert_eq!(
+            c.validate(),
+            Err(ConfigError::Heads {
+                heads: 5,
+                emb_dims: 64
+            })
+        );
+        assert!(c.validate().unwrap_err().to_string().contains("heads"));
         assert!(BpnetConfig::reference().validate().is_ok());
         assert_eq!(BpnetConfig::preset("small"), Some(BpnetConfig::small()));
         assert_eq!(BpnetConfig::preset("huge"), None);

@@ -8,9 +8,9 @@ use burn::tensor::activation::relu;
 use burn::tensor::{Device, Int, Tensor, TensorData};
 use glam::Vec3;
 
-use super::config::{BpnetConfig, EdgeFeatures};
+use super::config::EdgeFeatures;
 use super::invariant::{CHANNELS as INVARIANT_CHANNELS, invariant_edge_features};
-use super::norm::BatchNorm;
+use super::norm::{BatchNorm, NormConfig};
 use crate::knn::KdIndex;
 
 /// The static k-NN graph of one cloud on the host (k-d tree): `k` neighbour indices per point,
@@ -98,6 +98,42 @@ pub fn edge_features(points: Tensor<3>, graph: Tensor<3, Int>) -> Tensor<4> {
     Tensor::cat(vec![neighbours, centres], 3)
 }
 
+/// DGCNN's sizes ([`BpnetConfig::dgcnn`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct DgcnnConfig {
+    /// Neighbours of the static k-NN graph (20).
+    pub k: usize,
+    /// The first layer's edge features.
+    pub edge_features: EdgeFeatures,
+    /// Output channels of the four edge convolutions.
+    pub edge_channels: [usize; 4],
+    /// Width `d` of the embedding.
+    pub emb_dims: usize,
+    pub norm: NormConfig,
+}
+
+impl DgcnnConfig {
+    pub fn init(&self, device: &Device) -> Dgcnn {
+        let mut c_in = self.edge_features.channels();
+        let mut convs = Vec::new();
+        let mut norms = Vec::new();
+        for &c in &self.edge_channels {
+            convs.push(LinearConfig::new(c_in, c).with_bias(false).init(device));
+            norms.push(self.norm.init(c, device));
+            c_in = c;
+        }
+        Dgcnn {
+            convs,
+            norms,
+            conv5: LinearConfig::new(self.edge_channels.iter().sum(), self.emb_dims)
+                .with_bias(false)
+                .init(device),
+            norm5: self.norm.init(self.emb_dims, device),
+            k: self.k,
+        }
+    }
+}
+
 #[derive(Module, Debug)]
 pub struct Dgcnn {
     pub convs: Vec<Linear>,
@@ -108,27 +144,6 @@ pub struct Dgcnn {
 }
 
 impl Dgcnn {
-    pub fn new(config: &BpnetConfig, device: &Device) -> Self {
-        let bn = |c| BatchNorm::new(c, config.bn, config.bn_eps, config.bn_momentum, device);
-        let mut c_in = config.edge_features.channels();
-        let mut convs = Vec::new();
-        let mut norms = Vec::new();
-        for &c in &config.edge_channels {
-            convs.push(LinearConfig::new(c_in, c).with_bias(false).init(device));
-            norms.push(bn(c));
-            c_in = c;
-        }
-        Dgcnn {
-            convs,
-            norms,
-            conv5: LinearConfig::new(config.concat_dims(), config.emb_dims)
-                .with_bias(false)
-                .init(device),
-            norm5: bn(config.emb_dims),
-            k: config.k,
-        }
-    }
-
     /// `points` `[B, N, 3]` and their k-NN `graph` `[B, N, k]` ([`graph_tensor`]) →
     /// per-point embeddings `[B, N, d]`. `edges`: precomputed first-layer edge features
     /// `[B, N, k, C]` ([`EdgeFeatures::Invariant`]); `None` builds the reference's `[x_j, x_i]`.
@@ -155,6 +170,7 @@ impl Dgcnn {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::net::BpnetConfig;
 
     #[test]
     fn the_graph_holds_the_nearest_neighbours_and_edges_pair_them_with_the_centre() {
@@ -190,7 +206,7 @@ mod tests {
             emb_dims: 16,
             ..BpnetConfig::small()
         };
-        let net = Dgcnn::new(&config, &device);
+        let net = config.dgcnn().init(&device);
         let points = Tensor::<3>::random([2, 10, 3], burn::tensor::Distribution::Default, &device);
         let graph = knn_graph(points.clone(), 4);
         assert_eq!(net.forward(points, graph, None).dims(), [2, 10, 16]);

@@ -67,7 +67,7 @@ mod tests {
         let device = super::super::cpu();
         if std::env::var_os("REALREG_WRITE_FIXTURES").is_some() {
             device.seed(2024);
-            let net = Bpnet::new(&tiny_config(), &device).unwrap();
+            let net = tiny_config().init(&device).unwrap();
             let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("src/net/fixtures");
             std::fs::write(
                 dir.join("tiny.rrw"),

@@ -28,7 +28,8 @@ pub mod weights;
 
 pub use bpnet::{Bpnet, NetInput, Prediction};
 pub use config::{
-    BnMode, BpnetConfig, EdgeFeatures, InputConfig, Matcher, NetSize, Selection, SinkhornConfig,
+    BnMode, BpnetConfig, ConfigError, EdgeFeatures, InputConfig, Matcher, NetSize, Selection,
+    SinkhornConfig,
 };
 pub use weights::{WeightsError, WeightsHeader};
 
@@ -37,7 +38,7 @@ use crate::kabsch::KabschError;
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum NetError {
     #[error("invalid network configuration: {0}")]
-    Config(String),
+    Config(#[from] ConfigError),
     #[error(
         "the network needs at least 3 source and 3 target points (got {source_points} and {target_points})"
     )]

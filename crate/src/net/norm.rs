@@ -15,6 +15,24 @@ use burn::tensor::{Device, Tensor};
 
 use super::config::BnMode;
 
+/// A batch norm's switch and constants ([`super::BpnetConfig::norm`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct NormConfig {
+    /// Current (guideline 2) or running statistics.
+    pub mode: BnMode,
+    /// Added to the variance (1e-5, PyTorch's).
+    pub epsilon: f64,
+    /// Running-statistics momentum (0.1) for [`BnMode::Running`].
+    pub momentum: f64,
+}
+
+impl NormConfig {
+    /// A batch norm over `channels` features, γ = 1, β = 0.
+    pub fn init(&self, channels: usize, device: &Device) -> BatchNorm {
+        BatchNorm::new(channels, self.mode, self.epsilon, self.momentum, device)
+    }
+}
+
 /// Batch norm over the last dimension, with a switch between current and running statistics.
 #[derive(Module, Debug)]
 pub struct BatchNorm {

@@ -29,20 +29,20 @@ fn forward_shapes_follow_the_matcher() {
         EdgeFeatures::Xyz,
         &device,
     );
-    let net = Bpnet::new(&tiny_config(), &device).unwrap();
+    let net = tiny_config().init(&device).unwrap();
     assert_eq!(net.forward(input.clone()).dims(), [1, 21, 15]);
     let soft = BpnetConfig {
         matcher: Matcher::Softmax,
         ..tiny_config()
     };
-    let net = Bpnet::new(&soft, &device).unwrap();
+    let net = soft.init(&device).unwrap();
     assert_eq!(net.forward(input).dims(), [1, 20, 14]);
 }
 
 #[test]
 fn prediction_gives_a_rigid_pose_and_rejects_bad_input() {
     let device = cpu();
-    let net = Bpnet::new(&tiny_config(), &device).unwrap();
+    let net = tiny_config().init(&device).unwrap();
     let p = net.predict(&points(30, 0.0), &points(20, 0.5), &device);
     // Random weights may select fewer than 3 pairs; either a pose or a Kabsch error.
     match p {
@@ -81,7 +81,7 @@ fn a_few_training_steps_on_one_pair_decrease_the_nll() {
     let mut generator = PairGenerator::new(Corpus::procedural(), pair_config).unwrap();
     let batch = generator.next_batch(1).unwrap();
     let (input, labels) = crate::train::batch_tensors(&batch, &tiny_config(), &device);
-    let mut net = Bpnet::new(&tiny_config(), &device).unwrap();
+    let mut net = tiny_config().init(&device).unwrap();
     let mut optim = AdamConfig::new().init();
     let mut losses = Vec::new();
     for _ in 0..12 {
@@ -110,7 +110,7 @@ fn a_few_training_steps_on_one_pair_decrease_the_nll() {
 fn weights_round_trip_and_reject_corruption_and_mismatches() {
     let device = cpu();
     device.seed(11);
-    let net = Bpnet::new(&tiny_config(), &device).unwrap();
+    let net = tiny_config().init(&device).unwrap();
     let bytes = weights::to_bytes(&net, Default::default()).unwrap();
     let (loaded, header) = weights::from_bytes(&bytes, Some(&tiny_config()), &device).unwrap();
     assert_eq!(header.params, net.num_params());
@@ -167,7 +167,7 @@ fn a_header_cannot_size_the_network_beyond_its_payload() {
         BpnetConfig::small(),
         BpnetConfig::reference(),
     ] {
-        let params = Bpnet::new(&config, &cpu()).unwrap().num_params() as u128;
+        let params = config.init(&cpu()).unwrap().num_params() as u128;
         let bound = config.min_parameters();
         assert!(
             bound <= params && params < bound + bound / 10 + 2_000,
@@ -175,11 +175,8 @@ fn a_header_cannot_size_the_network_beyond_its_payload() {
         );
     }
     let device = cpu();
-    let bytes = weights::to_bytes(
-        &Bpnet::new(&tiny_config(), &device).unwrap(),
-        Default::default(),
-    )
-    .unwrap();
+    let bytes =
+        weights::to_bytes(&tiny_config().init(&device).unwrap(), Default::default()).unwrap();
     // A sealed file claiming d = 2²⁰ (4 TB of attention weights) fails before any allocation.
     let huge = resealed(&bytes, |h| {
         h.config.emb_dims = 1 << 20;
@@ -221,7 +218,7 @@ fn async_weights_export_equals_the_synchronous_one_also_with_running_statistics(
             bn,
             ..tiny_config()
         };
-        let net = Bpnet::new(&config, &device).unwrap().map(&mut Shift);
+        let net = config.init(&device).unwrap().map(&mut Shift);
         let notes: serde_json::Map<_, _> = [("k".to_owned(), 1.into())].into_iter().collect();
         let sync = weights::to_bytes(&net, notes.clone()).unwrap();
         let asynchronous = ready(weights::to_bytes_async(&net, notes)).unwrap();
@@ -283,7 +280,7 @@ fn the_small_network_overfits_one_full_size_pair() {
     .unwrap();
     let batch = generator.next_batch(1).unwrap();
     let (input, labels) = crate::train::batch_tensors(&batch, &BpnetConfig::small(), &device);
-    let mut net = Bpnet::new(&BpnetConfig::small(), &device).unwrap();
+    let mut net = BpnetConfig::small().init(&device).unwrap();
     let mut optim = AdamConfig::new().init();
     let mut losses = Vec::new();
     let steps: usize = std::env::var("REALREG_OVERFIT_STEPS")

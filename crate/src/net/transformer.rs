@@ -10,8 +10,6 @@ use burn::tensor::module::attention;
 use burn::tensor::ops::AttentionModuleOptions;
 use burn::tensor::{Device, Tensor};
 
-use super::config::BpnetConfig;
-
 /// DCP's LayerNorm: `a · (x − mean) / (std + eps) + b` over the last dimension, with the
 /// unbiased standard deviation (PyTorch `x.std(-1)`), eps = 1e-6.
 #[derive(Module, Debug)]
@@ -149,15 +147,20 @@ impl Decoder {
     }
 }
 
-#[derive(Module, Debug)]
-pub struct Transformer {
-    pub encoder: Encoder,
-    pub decoder: Decoder,
+/// The transformer's sizes ([`super::BpnetConfig::transformer`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct TransformerConfig {
+    /// Embedding width `d`.
+    pub d: usize,
+    /// Attention heads (divides `d`).
+    pub heads: usize,
+    /// Hidden width of the feed-forward.
+    pub ff: usize,
 }
 
-impl Transformer {
-    pub fn new(config: &BpnetConfig, device: &Device) -> Self {
-        let (d, h, ff) = (config.emb_dims, config.heads, config.ff_dims);
+impl TransformerConfig {
+    pub fn init(&self, device: &Device) -> Transformer {
+        let (d, h, ff) = (self.d, self.heads, self.ff);
         let ln = || LayerNorm::new(d, device);
         let mha = || MultiHeadAttention::new(d, h, device);
         Transformer {
@@ -179,7 +182,15 @@ impl Transformer {
             },
         }
     }
+}
 
+#[derive(Module, Debug)]
+pub struct Transformer {
+    pub encoder: Encoder,
+    pub decoder: Decoder,
+}
+
+impl Transformer {
     /// `(source [B, N, d], target [B, M, d])` → the residuals `(Δsource, Δtarget)`: each
     /// cloud decoded against the other, encoded.
     pub fn forward(&self, source: Tensor<3>, target: Tensor<3>) -> (Tensor<3>, Tensor<3>) {

@@ -196,7 +196,10 @@ pub fn read_header(bytes: &[u8]) -> Result<(WeightsHeader, &[u8]), WeightsError>
             actual,
         });
     }
-    header.config.validate().map_err(WeightsError::Header)?;
+    header
+        .config
+        .validate()
+        .map_err(|e| WeightsError::Header(e.to_string()))?;
     Ok((header, payload))
 }
 
@@ -244,7 +247,9 @@ pub fn from_bytes(
             payload.len()
         )));
     }
-    let net = Bpnet::new(&config, device).map_err(|e| WeightsError::Header(e.to_string()))?;
+    let net = config
+        .init(device)
+        .map_err(|e| WeightsError::Header(e.to_string()))?;
     let record = ModuleRecord::from_bytes(Bytes::from_bytes_vec(payload.to_vec()))
         .map_err(|e| WeightsError::Record(e.to_string()))?;
     let net = net

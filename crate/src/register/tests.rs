@@ -558,7 +558,7 @@ fn dcp_runs_softmax_weights_and_refuses_sinkhorn_ones() {
     let mut softmax = crate::net::fixture::tiny_config();
     softmax.matcher = crate::net::Matcher::Softmax;
     softmax.selection = crate::net::Selection::Weighted;
-    let dcp = crate::net::Bpnet::new(&softmax, &device).unwrap();
+    let dcp = softmax.init(&device).unwrap();
     let n = NetRef {
         net: &dcp,
         device: &device,
@@ -567,7 +567,7 @@ fn dcp_runs_softmax_weights_and_refuses_sinkhorn_ones() {
     let r = register_with(&cloud, &cloud, &opts, Some(n), &mut || 0.0).unwrap();
     let pose = r.best().target_from_source;
     assert!(pose.rotation.is_finite() && pose.translation.is_finite());
-    let bpnet = crate::net::Bpnet::new(&crate::net::fixture::tiny_config(), &device).unwrap();
+    let bpnet = crate::net::fixture::tiny_config().init(&device).unwrap();
     let n = NetRef { net: &bpnet, ..n };
     match register_with(&cloud, &cloud, &opts, Some(n), &mut || 0.0) {
         Err(RegisterError::MethodUnavailable { method, reason }) => {

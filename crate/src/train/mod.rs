@@ -270,7 +270,7 @@ impl Trainer {
         device: &Device,
     ) -> Result<Self, TrainError> {
         let device = autodiff(device);
-        let net = Bpnet::new(net, &device)?;
+        let net = net.init(&device)?;
         Self::from_net(net, config, device)
     }
 

@@ -312,7 +312,7 @@ fn twenty_iterations_stopped_and_resumed_for_twenty_equal_forty_straight() {
         std::fs::create_dir_all(&base).unwrap();
         let init = base.join("init.rrw");
         let cfg = tiny_run(&a, 40, edges);
-        let net = crate::net::Bpnet::new(&cfg.net, &cpu()).unwrap();
+        let net = cfg.net.init(&cpu()).unwrap();
         std::fs::write(&init, weights::to_bytes(&net, Default::default()).unwrap()).unwrap();
         let from = |out: &std::path::Path, iterations| RunConfig {
             init: Some(init.clone()),

@@ -143,7 +143,7 @@ impl RecipeArgs {
             num_target: m,
             voxel_size: voxel,
         };
-        net.validate()?;
+        net.validate().map_err(|e| e.to_string())?;
         // Checked here so that `optim` (called after `build`) can take it as parsed.
         self.loss.parse::<realreg::train::Loss>()?;
         let pair = PairConfig {
