@@ -56,6 +56,9 @@ use crate::prep::PrepError;
 use crate::registration::RegistrationResult;
 use crate::transform::RigidTransform;
 
+/// Surface samples drawn from the model mesh before voxel downsampling.
+pub const MODEL_SAMPLES: usize = 50_000;
+
 /// Options of [`register`]. Lengths are in the clouds' (shared) unit.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct RegisterOptions {

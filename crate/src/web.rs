@@ -15,6 +15,7 @@ mod image;
 #[cfg(feature = "net")]
 mod job;
 mod options;
+mod schema;
 #[cfg(feature = "net")]
 mod train;
 

@@ -11,7 +11,7 @@
  * ```
  */
 
-export { init, init as default } from "./wasm.js";
+export { init, init as default, limits, type Limits } from "./wasm.js";
 export type { WasmSource } from "./wasm.js";
 export { Registrar } from "./registrar.js";
 export {

@@ -2,7 +2,7 @@
  * (call `await init()` first in browsers; node initialises on first use). */
 
 import { RealregError, guard } from "./errors.js";
-import { rawSync } from "./wasm.js";
+import { limits, rawSync } from "./wasm.js";
 import type {
   Cloud,
   DepthImage,
@@ -131,7 +131,7 @@ export function depthToPoints(depth: Uint16Array | DepthImage, options: DepthToP
 }
 
 /** `count` area-weighted surface samples of a mesh with their face normals (seeded). */
-export function sampleSurface(mesh: Mesh, count = 50_000, seed = 0): Cloud {
+export function sampleSurface(mesh: Mesh, count: number = limits().modelSamples, seed = 0): Cloud {
   if (!isMesh(mesh)) throw new RealregError("INVALID_INPUT", `mesh must be what loadMesh returns, not ${describe(mesh)}`);
   return guard(() => {
     const s = rawSync().sampleSurface(mesh.vertices, mesh.triangles, count, BigInt(Math.trunc(seed)));
@@ -215,7 +215,7 @@ export function poseToBop(m: Matrix4): { rotation: number[]; translation: number
 /** A model cloud: meshes are surface-sampled (cached per mesh object). */
 const sampled = new WeakMap<Mesh, Map<string, Cloud>>();
 
-export function modelCloud(model: ModelInput, samples = 50_000, seed = 0): Cloud {
+export function modelCloud(model: ModelInput, samples: number = limits().modelSamples, seed = 0): Cloud {
   if (isMesh(model)) {
     let byKey = sampled.get(model);
     if (!byKey) sampled.set(model, (byKey = new Map()));

@@ -5,7 +5,7 @@
 import { RealregError, guard, guardAsync, throwIfAborted, toRealregError } from "./errors.js";
 import { hasWebGpu, yieldToEventLoop } from "./env.js";
 import { clean, cloudOf, describe, f32, isMesh, modelCloud } from "./io.js";
-import { type Raw, init, webgpuModule } from "./wasm.js";
+import { type Raw, init, limits, webgpuModule } from "./wasm.js";
 import { weightsBytes } from "./weights.js";
 import type {
   CreateOptions,
@@ -146,7 +146,7 @@ export class Registrar {
     throwIfAborted(signal);
     const raw = this.#live();
     const seed = seedOf(rest.seed);
-    const m = modelCloud(model, modelSamples ?? 50_000, seed ?? 0);
+    const m = modelCloud(model, modelSamples ?? limits().modelSamples, seed ?? 0);
     const s = cloudOf(scene, "scene");
     const init = initCameraFromModel === undefined ? undefined : f32(initCameraFromModel, "initCameraFromModel", 16);
     const opts = clean({ ...rest, seed, refine: refine === null ? "none" : refine });

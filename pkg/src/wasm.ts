@@ -59,6 +59,23 @@ export function rawSync(): Raw {
   );
 }
 
+/** The core's limits and defaults (`boundarySchema().limits`, from the Rust constants). */
+export interface Limits {
+  /** Points per cloud the network takes at most (`numSource`, `numTarget`). */
+  maxNetPoints: number;
+  /** Surface samples of a mesh model by default. */
+  modelSamples: number;
+  /** `confidence` below this sets `lowConfidence` (0.25). */
+  lowConfidence: number;
+}
+
+let limitsCache: Limits | undefined;
+
+/** The core's [`Limits`], read once from the CPU module. */
+export function limits(): Limits {
+  return (limitsCache ??= (rawSync().boundarySchema() as { limits: Limits }).limits);
+}
+
 /** The WebGPU module (a separate artifact), loaded on first use. */
 export function webgpuModule(): Promise<Raw> {
   if (!webgpuReady) {

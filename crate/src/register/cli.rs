@@ -20,8 +20,7 @@ use crate::mesh::Mesh;
 use crate::render::sample_surface;
 use crate::transform::RigidTransform;
 
-/// Surface samples drawn from the model mesh before voxel downsampling.
-pub const MODEL_SAMPLES: usize = 50_000;
+pub use super::MODEL_SAMPLES;
 
 /// Where the observation comes from.
 #[derive(Clone, Debug, PartialEq)]

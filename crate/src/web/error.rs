@@ -30,6 +30,20 @@ pub enum Code {
 }
 
 impl Code {
+    /// Every code, for [`super::schema`].
+    pub const ALL: [Code; 10] = [
+        Code::InvalidInput,
+        Code::InvalidFile,
+        Code::UnknownMethod,
+        Code::MethodUnavailable,
+        Code::RegistrationFailed,
+        Code::WeightsInvalid,
+        Code::BackendUnavailable,
+        Code::TrainingFailed,
+        Code::Busy,
+        Code::Internal,
+    ];
+
     pub fn as_str(self) -> &'static str {
         match self {
             Code::InvalidInput => "INVALID_INPUT",

@@ -44,7 +44,7 @@ pub fn parse_required<T: for<'de> Deserialize<'de>>(value: JsValue, what: &str) 
 
 /// The field names serde's derive gives a struct (after renaming), read by asking the
 /// derived `Deserialize` to deserialize from a deserializer that only records them.
-fn field_names<T: for<'de> Deserialize<'de>>() -> &'static [&'static str] {
+pub(super) fn field_names<T: for<'de> Deserialize<'de>>() -> &'static [&'static str] {
     struct Fields<'a>(&'a mut &'static [&'static str]);
     #[derive(Debug)]
     struct Stop;
