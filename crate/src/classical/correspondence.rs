@@ -128,5 +128,4 @@ pub fn match_features(src: &Features, tgt: &Features, mutual: bool) -> Vec<(u32,
 }
 
 #[cfg(test)]
-#[path = "correspondence/tests.rs"]
 mod tests;

@@ -207,10 +207,8 @@ fn check_inputs(
     Ok(())
 }
 
-#[path = "fgr/solve.rs"]
 mod solve;
 use solve::{optimise, tuple_test};
 
 #[cfg(test)]
-#[path = "fgr/tests.rs"]
 mod tests;

@@ -190,18 +190,14 @@ pub fn pair_features(p1: Vec3, n1: Vec3, p2: Vec3, n2: Vec3) -> [f32; 4] {
     [w.dot(nt).atan2(u.dot(nt)), v.dot(nt), theta, d]
 }
 
-#[path = "fpfh/neighbours.rs"]
 mod neighbours;
 use neighbours::hybrid_neighbours;
 
 #[cfg(test)]
-#[path = "fpfh/tests.rs"]
 mod tests;
 
 #[cfg(test)]
-#[path = "fpfh/test_support.rs"]
 pub(crate) mod test_support;
 
 #[cfg(test)]
-#[path = "fpfh/timing.rs"]
 mod timing;

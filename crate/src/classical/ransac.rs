@@ -232,11 +232,9 @@ pub fn ransac_correspondences(
     })
 }
 
-#[path = "ransac/checks.rs"]
 mod checks;
 pub use checks::edge_lengths_similar;
 use checks::{check_inputs, refit};
 
 #[cfg(test)]
-#[path = "ransac/tests.rs"]
 mod tests;

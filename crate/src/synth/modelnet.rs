@@ -225,5 +225,4 @@ impl ModelNetIndex {
 }
 
 #[cfg(test)]
-#[path = "modelnet_tests.rs"]
 mod tests;

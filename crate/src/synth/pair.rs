@@ -286,5 +286,4 @@ impl<S: MeshProvider> PairSource for PairGenerator<S> {
 }
 
 #[cfg(test)]
-#[path = "pair_tests.rs"]
 mod tests;

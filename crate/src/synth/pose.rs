@@ -159,5 +159,4 @@ pub(crate) fn uniform(rng: &mut impl Rng, lo: f32, hi: f32) -> f32 {
 }
 
 #[cfg(test)]
-#[path = "pose_tests.rs"]
 mod tests;

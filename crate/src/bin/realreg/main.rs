@@ -19,17 +19,11 @@
 //! BPNet on rendered pairs, resuming from `DIR/checkpoint` (`net_cmd`, `realreg::train::run`);
 //! `realreg bench net --preset bpnet --size small|reference --json` times one forward pass.
 
-#[path = "realreg/eval_cmd.rs"]
 mod eval_cmd;
-#[path = "realreg/net_cmd.rs"]
 mod net_cmd;
-#[path = "realreg/plot_cmd.rs"]
 mod plot_cmd;
-#[path = "realreg/ppf_cmd.rs"]
 mod ppf_cmd;
-#[path = "realreg/progress.rs"]
 mod progress;
-#[path = "realreg/register_cmd.rs"]
 mod register_cmd;
 
 use std::path::PathBuf;
