@@ -131,3 +131,13 @@ pub fn net_error(e: crate::net::NetError) -> WebError {
 pub fn weights_error(e: crate::net::WeightsError) -> WebError {
     WebError::new(Code::WeightsInvalid, e.to_string())
 }
+
+/// [`Code::Busy`]: the object is running an asynchronous call.
+#[cfg(feature = "net")]
+pub fn busy() -> JsValue {
+    WebError::new(
+        Code::Busy,
+        "this object is running an asynchronous call; await it first",
+    )
+    .into()
+}

@@ -1,12 +1,29 @@
 //! Options objects at the JS boundary: camelCase, defaults, unknown fields rejected
 //! (serde-wasm-bindgen). Large buffers never travel inside them. The TypeScript shapes are in
-//! the typescript custom section of `web.rs` (the facade re-exports friendlier ones).
+//! the typescript custom section of `web/types.rs` (the facade re-exports friendlier ones).
 
 use serde::Deserialize;
 use wasm_bindgen::{JsCast, JsValue};
 
 use super::error::{Code, WebError, WebResult};
 use crate::register::{Method, Refine};
+
+/// The most points (and pairs per fine-tuning batch) the network takes from JS: a bound that
+/// keeps one forward pass within a browser tab's memory.
+pub const MAX_NET_POINTS: usize = 4096;
+
+/// [`WebError`] (INVALID_INPUT) naming the first option above [`MAX_NET_POINTS`].
+pub fn at_most_net_points(options: &[(&str, Option<usize>)]) -> Result<(), WebError> {
+    match options
+        .iter()
+        .find(|(_, v)| v.is_some_and(|v| v > MAX_NET_POINTS))
+    {
+        Some((name, _)) => Err(WebError::invalid(format!(
+            "{name} must be at most {MAX_NET_POINTS}"
+        ))),
+        None => Ok(()),
+    }
+}
 
 /// Reads an options object; `undefined` / `null` give the defaults.
 pub fn parse<T: for<'de> Deserialize<'de> + Default>(value: JsValue, what: &str) -> WebResult<T> {
