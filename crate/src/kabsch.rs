@@ -5,10 +5,11 @@
 //! `R = V · diag(1, 1, d) · Uᵀ`, `d = sign det(V Uᵀ)` (Umeyama 1991, eq. 39–40), and
 //! `t = μ_t − R μ_s`. The 3×3 SVD is nalgebra's, in f64.
 
-use glam::{DMat3, DVec3, Mat3, Vec3};
+use glam::{DMat3, DVec3, Vec3};
 use nalgebra::Matrix3;
 
 use crate::transform::RigidTransform;
+pub use crate::transform::nearest_rotation;
 
 /// Why a rigid fit is not determined by the input.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -120,21 +121,6 @@ pub fn weighted_kabsch(
     })
 }
 
-/// The proper rotation nearest to `m` in the Frobenius norm (polar part of the SVD).
-pub fn nearest_rotation(m: Mat3) -> Mat3 {
-    let m = m.as_dmat3();
-    let a = Matrix3::from_column_slice(&m.to_cols_array());
-    let svd = a.svd(true, true);
-    match (svd.u, svd.v_t) {
-        (Some(u), Some(v_t)) => {
-            let d = (u * v_t).determinant().signum();
-            let r = u * Matrix3::from_diagonal(&nalgebra::Vector3::new(1.0, 1.0, d)) * v_t;
-            DMat3::from_cols_slice(r.as_slice()).as_mat3()
-        }
-        _ => Mat3::IDENTITY,
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -224,13 +210,5 @@ mod tests {
         let mut nan = src.clone();
         nan[0].x = f32::NAN;
         assert_eq!(kabsch(&nan, &src), Err(KabschError::NonFinite));
-    }
-
-    #[test]
-    fn nearest_rotation_fixes_skew() {
-        let r = Mat3::from_axis_angle(Vec3::X, 0.3) * 1.003;
-        let n = nearest_rotation(r);
-        assert!((n.determinant() - 1.0).abs() < 1e-5);
-        assert!(n.abs_diff_eq(Mat3::from_axis_angle(Vec3::X, 0.3), 1e-4));
     }
 }

@@ -5,7 +5,8 @@
 
 use std::ops::Mul;
 
-use glam::{Mat3, Mat4, Quat, Vec3, Vec4};
+use glam::{DMat3, Mat3, Mat4, Quat, Vec3, Vec4};
+use nalgebra::Matrix3;
 
 /// A rotation and a translation. The rotation is kept as a matrix; constructors that take
 /// arbitrary matrices check (or restore) orthonormality.
@@ -94,7 +95,7 @@ impl RigidTransform {
     /// Use after accumulating many products, or on slightly skewed input (BOP ground truth).
     pub fn orthonormalized(&self) -> Self {
         Self {
-            rotation: crate::kabsch::nearest_rotation(self.rotation),
+            rotation: nearest_rotation(self.rotation),
             translation: self.translation,
         }
     }
@@ -215,6 +216,21 @@ pub fn check_rotation(r: Mat3, tolerance: f32) -> Result<(), TransformError> {
     Ok(())
 }
 
+/// The proper rotation nearest to `m` in the Frobenius norm (polar part of the SVD).
+pub fn nearest_rotation(m: Mat3) -> Mat3 {
+    let m = m.as_dmat3();
+    let a = Matrix3::from_column_slice(&m.to_cols_array());
+    let svd = a.svd(true, true);
+    match (svd.u, svd.v_t) {
+        (Some(u), Some(v_t)) => {
+            let d = (u * v_t).determinant().signum();
+            let r = u * Matrix3::from_diagonal(&nalgebra::Vector3::new(1.0, 1.0, d)) * v_t;
+            DMat3::from_cols_slice(r.as_slice()).as_mat3()
+        }
+        _ => Mat3::IDENTITY,
+    }
+}
+
 /// `c_from_b * b_from_a = c_from_a`.
 impl Mul for RigidTransform {
     type Output = RigidTransform;
@@ -310,5 +326,13 @@ mod tests {
                 got: 15
             })
         ));
+    }
+
+    #[test]
+    fn nearest_rotation_fixes_skew() {
+        let r = Mat3::from_axis_angle(Vec3::X, 0.3) * 1.003;
+        let n = nearest_rotation(r);
+        assert!((n.determinant() - 1.0).abs() < 1e-5);
+        assert!(n.abs_diff_eq(Mat3::from_axis_angle(Vec3::X, 0.3), 1e-4));
     }
 }
