@@ -185,7 +185,7 @@ impl RigidTransform {
     /// Rotation angle of `self⁻¹ · other` in degrees and translation distance.
     pub fn difference(&self, other: &Self) -> (f32, f32) {
         (
-            crate::eval::metrics::rotation_error_deg(self.rotation, other.rotation),
+            rotation_error_deg(self.rotation, other.rotation),
             (self.translation - other.translation).length(),
         )
     }
@@ -229,6 +229,24 @@ pub fn nearest_rotation(m: Mat3) -> Mat3 {
         }
         _ => Mat3::IDENTITY,
     }
+}
+
+/// Angle of `M = R̂ᵀ R_gt` in degrees.
+///
+/// On rotations this equals the paper's `acos(clamp((tr M − 1) / 2))`, but it is computed as
+/// `atan2(‖skew(M)‖, (tr M − 1)/2)`, which keeps full precision near 0° (the `acos` form in
+/// f32 cannot resolve angles below about 0.03°) and needs no clamping for BOP ground-truth
+/// rotations that are not exactly orthonormal (LM-O object 8 has det 1.0029).
+pub fn rotation_error_deg(estimate: Mat3, truth: Mat3) -> f32 {
+    let m = estimate.as_dmat3().transpose() * truth.as_dmat3();
+    let cos = (m.x_axis.x + m.y_axis.y + m.z_axis.z - 1.0) / 2.0;
+    let axis = glam::DVec3::new(
+        m.y_axis.z - m.z_axis.y,
+        m.z_axis.x - m.x_axis.z,
+        m.x_axis.y - m.y_axis.x,
+    );
+    let sin = axis.length() / 2.0;
+    sin.atan2(cos).to_degrees() as f32
 }
 
 /// `c_from_b * b_from_a = c_from_a`.
@@ -334,5 +352,21 @@ mod tests {
         let n = nearest_rotation(r);
         assert!((n.determinant() - 1.0).abs() < 1e-5);
         assert!(n.abs_diff_eq(Mat3::from_axis_angle(Vec3::X, 0.3), 1e-4));
+    }
+
+    #[test]
+    fn rotation_error_of_known_rotations() {
+        let r = Mat3::from_rotation_z(std::f32::consts::FRAC_PI_2);
+        assert!((rotation_error_deg(r, Mat3::IDENTITY) - 90.0).abs() < 1e-4);
+        assert!((rotation_error_deg(Mat3::IDENTITY, r) - 90.0).abs() < 1e-4);
+        let half_turn =
+            Mat3::from_axis_angle(Vec3::new(1.0, 1.0, 0.0).normalize(), std::f32::consts::PI);
+        assert!((rotation_error_deg(half_turn, Mat3::IDENTITY) - 180.0).abs() < 1e-3);
+        let tiny = Mat3::from_rotation_x(1e-3f32.to_radians());
+        assert!((rotation_error_deg(tiny, Mat3::IDENTITY) - 1e-3).abs() < 1e-5);
+        // A slightly skewed ground truth (det > 1) still gives a finite, tiny error.
+        let skewed = Mat3::IDENTITY * 1.001;
+        let e = rotation_error_deg(Mat3::IDENTITY, skewed);
+        assert!(e.is_finite() && e < 1e-3);
     }
 }

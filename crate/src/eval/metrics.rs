@@ -4,7 +4,7 @@
 //! paper's "mAP": the fraction of samples whose error is below each threshold (an accuracy
 //! curve, as `mAP_th` in the official `utils/comp.py`).
 
-use glam::{Mat3, Vec3};
+use glam::Vec3;
 
 /// Rotation thresholds of the paper's mAP curves, degrees.
 pub const ROTATION_THRESHOLDS_DEG: [f32; 6] = [5.0, 10.0, 15.0, 20.0, 25.0, 30.0];
@@ -20,23 +20,7 @@ pub const TRANSLATION_THRESHOLDS_MM: [f32; 6] = [5.0, 10.0, 20.0, 50.0, 100.0, 1
 /// the norm) in normalised units; the paper's tables report the 1e-3 and 1e-2 columns.
 pub const MODELNET_TRANSLATION_MSE_THRESHOLDS: [f32; 6] = [1e-3, 5e-3, 1e-2, 5e-2, 1e-1, 5e-1];
 
-/// Angle of `M = R̂ᵀ R_gt` in degrees.
-///
-/// On rotations this equals the paper's `acos(clamp((tr M − 1) / 2))`, but it is computed as
-/// `atan2(‖skew(M)‖, (tr M − 1)/2)`, which keeps full precision near 0° (the `acos` form in
-/// f32 cannot resolve angles below about 0.03°) and needs no clamping for BOP ground-truth
-/// rotations that are not exactly orthonormal (LM-O object 8 has det 1.0029).
-pub fn rotation_error_deg(estimate: Mat3, truth: Mat3) -> f32 {
-    let m = estimate.as_dmat3().transpose() * truth.as_dmat3();
-    let cos = (m.x_axis.x + m.y_axis.y + m.z_axis.z - 1.0) / 2.0;
-    let axis = glam::DVec3::new(
-        m.y_axis.z - m.z_axis.y,
-        m.z_axis.x - m.x_axis.z,
-        m.x_axis.y - m.y_axis.x,
-    );
-    let sin = axis.length() / 2.0;
-    sin.atan2(cos).to_degrees() as f32
-}
+pub use crate::transform::rotation_error_deg;
 
 /// Translation error `‖t̂ − t_gt‖` (in the unit of the inputs).
 pub fn translation_error(t_est: Vec3, t_gt: Vec3) -> f32 {
@@ -74,22 +58,6 @@ pub fn map_at_thresholds(errors: &[f32], thresholds: &[f32]) -> Vec<f32> {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn rotation_error_of_known_rotations() {
-        let r = Mat3::from_rotation_z(std::f32::consts::FRAC_PI_2);
-        assert!((rotation_error_deg(r, Mat3::IDENTITY) - 90.0).abs() < 1e-4);
-        assert!((rotation_error_deg(Mat3::IDENTITY, r) - 90.0).abs() < 1e-4);
-        let half_turn =
-            Mat3::from_axis_angle(Vec3::new(1.0, 1.0, 0.0).normalize(), std::f32::consts::PI);
-        assert!((rotation_error_deg(half_turn, Mat3::IDENTITY) - 180.0).abs() < 1e-3);
-        let tiny = Mat3::from_rotation_x(1e-3f32.to_radians());
-        assert!((rotation_error_deg(tiny, Mat3::IDENTITY) - 1e-3).abs() < 1e-5);
-        // A slightly skewed ground truth (det > 1) still gives a finite, tiny error.
-        let skewed = Mat3::IDENTITY * 1.001;
-        let e = rotation_error_deg(Mat3::IDENTITY, skewed);
-        assert!(e.is_finite() && e < 1e-3);
-    }
 
     #[test]
     fn translation_errors_by_hand() {
