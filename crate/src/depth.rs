@@ -28,11 +28,19 @@ impl DepthImage {
     }
 }
 
-/// The binary pixel mask type (defined with its PNG reader in [`crate::io`]), row-major
-/// like [`DepthImage`]: `data[v * width + u]`.
-pub use crate::io::Mask;
+/// A binary mask (e.g. a BOP visibility mask), row-major like
+/// [`DepthImage`]: `data[v * width + u]`, `true` = set. Re-exported as `io::Mask` (with its
+/// PNG reader, [`crate::io::read_mask_png`]).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Mask {
+    /// Columns.
+    pub width: usize,
+    /// Rows.
+    pub height: usize,
+    /// `width × height` pixels, row-major.
+    pub data: Vec<bool>,
+}
 
-// Inherent helpers (same crate, so they may live beside the back-projection that uses them).
 impl Mask {
     /// A mask with every pixel set to `value`.
     pub fn filled(width: usize, height: usize, value: bool) -> Self {

@@ -13,22 +13,10 @@ use png::{BitDepth, ColorType, Decoder, Limits, Transformations};
 use super::error::{Ctx, FormatError, FormatErrorKind as K, Location};
 use super::read_file;
 use crate::depth::DepthImage;
+pub use crate::depth::Mask;
 
 /// Largest image accepted (64 Mpx, e.g. 8192 × 8192).
 pub const MAX_PIXELS: usize = 1 << 26;
-
-/// A binary mask (e.g. a BOP visibility mask), row-major like
-/// [`DepthImage`]: `data[v * width + u]`, `true` = set. Re-exported as `io::Mask` and
-/// `depth::Mask`.
-#[derive(Clone, Debug, PartialEq, Eq)]
-pub struct Mask {
-    /// Columns.
-    pub width: usize,
-    /// Rows.
-    pub height: usize,
-    /// `width × height` pixels, row-major.
-    pub data: Vec<bool>,
-}
 
 /// Decodes a 16-bit greyscale PNG into raw depth values; 8-bit, colour, alpha and palette PNGs
 /// are rejected as [`K::Unsupported`] with the found type in the message.
