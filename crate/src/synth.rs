@@ -21,6 +21,7 @@ pub mod corpus;
 pub mod modelnet;
 pub mod modelnet_pair;
 pub mod pair;
+pub mod pair_source;
 pub mod pose;
 pub mod render_pair;
 pub mod sensor;
@@ -36,11 +37,12 @@ pub use corpus::{Corpus, CorpusError};
 pub use modelnet::{ModelNetError, ModelNetShape, Split};
 pub use modelnet_pair::{ModelNetConfig, ModelNetGenerator};
 pub use pair::{PairConfig, PairGenerator};
+pub use pair_source::PairSource;
 pub use pose::{EulerRange, PoseSampler, RotationRange, TranslationRange};
 pub use render_pair::{CameraConfig, RenderedView, ViewRenderer};
 pub use sensor::SensorConfig;
 pub use source::MeshProvider;
-pub use training_pair::{PairSource, TrainingPair};
+pub use training_pair::TrainingPair;
 pub use visible::SourceVisibility;
 
 /// Area-weighted, seeded surface sampling with per-sample face normals (the one

@@ -6,7 +6,7 @@ use serde::Serialize;
 use super::SynthError;
 use super::corpus::Corpus;
 use super::pair::{PairConfig, PairGenerator};
-use super::training_pair::PairSource;
+use super::pair_source::PairSource;
 
 /// What [`run`] measured.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]

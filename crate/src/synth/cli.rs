@@ -9,7 +9,8 @@ use super::corpus::Corpus;
 use super::modelnet::Split;
 use super::modelnet_pair::{ModelNetConfig, ModelNetGenerator};
 use super::pair::{PairConfig, PairGenerator};
-use super::training_pair::{PairSource, TrainingPair};
+use super::pair_source::PairSource;
+use super::training_pair::TrainingPair;
 use super::viz::depth_to_png8;
 use crate::io::ply::write_cloud_ply_ascii;
 

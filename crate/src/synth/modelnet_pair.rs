@@ -10,9 +10,10 @@ use rand_pcg::Pcg64Mcg;
 
 use super::assign::{MATCH_THRESHOLD, ground_truth_assignment};
 use super::modelnet::{ModelNetIndex, Split, read_points_file};
+use super::pair_source::PairSource;
 use super::pose::{PoseSampler, RotationRange, TranslationRange};
 use super::sensor::standard_normal;
-use super::training_pair::{PairSource, TrainingPair};
+use super::training_pair::TrainingPair;
 use super::{Batch, SynthError, check};
 use crate::cloud::PointCloud;
 use crate::prep::{Normalisation, Prepared, normalise_model, partial_crop_knn, random_subsample};

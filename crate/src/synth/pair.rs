@@ -9,11 +9,12 @@ use rand_pcg::Pcg64Mcg;
 
 use super::assign::{MATCH_THRESHOLD, ground_truth_assignment};
 use super::corpus::Corpus;
+use super::pair_source::PairSource;
 use super::pose::{PoseSampler, RotationRange};
 use super::render_pair::{CameraConfig, RenderedView, ViewRenderer};
 use super::sensor::SensorConfig;
 use super::source::MeshProvider;
-use super::training_pair::{FixedSizes, PairSource, TrainingPair, prepare_fixed};
+use super::training_pair::{FixedSizes, TrainingPair, prepare_fixed};
 use super::visible::{SourceVisibility, connected_pieces, visible_from_around};
 use super::{Batch, SynthError, check};
 use crate::mesh::Mesh;

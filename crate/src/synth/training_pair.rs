@@ -1,8 +1,6 @@
-//! The training pair, the trait of pair generators, and the guideline-5 preparation of both
-//! clouds to fixed sizes.
+//! The training pair and the guideline-5 preparation of both clouds to fixed sizes.
 
-use super::batch::Batch;
-use super::{SynthError, assign::Assignment};
+use super::assign::Assignment;
 use crate::cloud::PointCloud;
 use crate::prep::{PrepError, Prepared};
 use crate::render::DepthMap;
@@ -35,20 +33,6 @@ pub struct TrainingPair {
     pub viewpoint: crate::camera::Viewpoint,
     /// The rendered depth map, when the generator keeps it (`PairConfig::keep_depth`).
     pub depth: Option<DepthMap>,
-}
-
-/// Anything that makes training pairs one after another.
-pub trait PairSource {
-    /// The next pair.
-    fn next_pair(&mut self) -> Result<TrainingPair, SynthError>;
-
-    /// `b` pairs packed into a [`Batch`].
-    fn next_batch(&mut self, b: usize) -> Result<Batch, SynthError> {
-        let pairs = (0..b)
-            .map(|_| self.next_pair())
-            .collect::<Result<Vec<_>, _>>()?;
-        Batch::from_pairs(&pairs)
-    }
 }
 
 /// Output of [`prepare_fixed`].
