@@ -16,6 +16,8 @@
 //! are accepted within [`ROTATION_TOLERANCE`] and kept as given.
 
 mod check;
+#[cfg(all(test, not(target_arch = "wasm32")))]
+pub(crate) mod fixture;
 mod json;
 mod models_info;
 mod scene;
