@@ -10,17 +10,27 @@
 //! (+Z forward, +Y down), `K` row-major; the library is unit-agnostic, but model and
 //! observation must share a unit (BOP: millimetres).
 //!
-//! Module map:
-//! - [`cloud`], [`mesh`], [`transform`], [`kabsch`], [`knn`]: the geometry core;
-//! - [`camera`], [`depth`]: pinhole intrinsics, depth images and back-projection;
+//! Module map (one line per module, ground floor first):
+//! - [`transform`]: rigid transforms `b_from_a`, nearest rotations and rotation angles;
+//! - [`kabsch`]: the (weighted) least-squares rigid fit of corresponding points;
+//! - [`cloud`]: point clouds with optional normals;
+//! - [`mesh`]: indexed triangle meshes;
+//! - [`knn`]: nearest-neighbour search (k-d tree);
+//! - [`camera`]: pinhole intrinsics and viewpoints;
+//! - [`depth`]: depth images, pixel masks and back-projection;
+//! - [`render`]: a z-buffer rasteriser for depth maps, surface samples and visibility masks;
+//! - [`io`]: mesh and cloud formats, 16-bit depth and mask PNGs, BOP scenes;
 //! - [`prep`]: guidelines 1 and 5 of the paper (normalisation, voxel downsampling), crops, normals;
-//! - [`io`]: mesh and cloud formats, 16-bit depth PNG, BOP scenes;
-//! - [`render`]: a z-buffer rasteriser for depth maps and visibility masks;
 //! - [`synth`]: synthetic training and test data (rendered depth pairs, ModelNet protocol, corpus);
-//! - [`registration`], [`classical`]: the shared result type; ICP, FPFH, RANSAC, FGR, TEASER++;
-//! - [`net`]: BPNet on burn (current-statistics batch norm, DGCNN, transformer, Sinkhorn with
-//!   an outlier bin, hard selection, NLL loss, weights);
-//! - [`eval`]: pose-error metrics.
+//! - [`registration`]: the one result type of every method and its inlier statistics;
+//! - [`classical`]: ICP, FPFH, RANSAC, FGR, TEASER++, PPF;
+//! - [`eval`]: pose-error metrics, ADD(-S), the BOP errors and the evaluation runners;
+//! - [`net`] (feature `net`): BPNet on burn (current-statistics batch norm, DGCNN,
+//!   transformer, Sinkhorn with an outlier bin, hard selection, NLL loss, weights);
+//! - [`train`] (feature `net`): the training loop, validation and checkpoints;
+//! - [`register`]: the registration entry point (preparation, methods by name, refinement);
+//! - `web` (wasm32 only): the wasm-bindgen surface, the only module that knows about JS;
+//! - `wasm_tests` (wasm32 tests only): the core's tests under node.
 
 pub mod camera;
 pub mod classical;
