@@ -2,6 +2,8 @@
 //! correspondences, RANSAC, FGR, TEASER++, point-pair-feature voting. Every method returns
 //! [`crate::registration::RegistrationResult`]; coarse → fine is [`crate::register::refine`].
 
+// Benchmarks: only the CLI (`realreg bench …`) and the wasm `bench` exports compile them.
+#[cfg(any(feature = "bench", feature = "cli"))]
 pub mod bench;
 pub mod correspondence;
 pub mod fgr;

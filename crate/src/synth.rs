@@ -15,7 +15,11 @@
 
 pub mod assign;
 pub mod batch;
+// Benchmarks: only the CLI (`realreg bench …`) and the wasm `bench` exports compile them.
+#[cfg(any(feature = "bench", feature = "cli"))]
 pub mod bench;
+// Benchmarks: only the CLI (`realreg bench …`) and the wasm `bench` exports compile them.
+#[cfg(any(feature = "bench", feature = "cli"))]
 pub mod cli;
 pub mod corpus;
 pub mod modelnet;

@@ -24,9 +24,9 @@ mod image;
 #[cfg(feature = "net")]
 mod job;
 mod options;
-mod schema;
 #[cfg(feature = "net")]
 mod registrar;
+mod schema;
 #[cfg(feature = "net")]
 mod train;
 mod types;

@@ -115,7 +115,7 @@ test("bad input throws coded Errors, never a wasm trap", async () => {
   const K = [500, 0, 1.5, 0, 500, 1, 0, 0, 1];
   await expectCode(() => loadMesh(new Uint8Array(0), "ply"), "INVALID_FILE");
   await expectCode(() => loadMesh(new TextEncoder().encode("OFF\n99999999 1 0\n"), "off"), "INVALID_FILE");
-  await expectCode(() => loadMesh(new Uint8Array(4), "gltf"), "UNKNOWN_METHOD", /gltf/);
+  await expectCode(() => loadMesh(new Uint8Array(4), "gltf"), "INVALID_INPUT", /mesh format "gltf"/);
   await expectCode(() => loadMesh("not bytes", "ply"), "INVALID_INPUT");
   await expectCode(() => readDepthPng(new Uint8Array([1, 2, 3])), "INVALID_FILE");
   // Mismatched depth size, mask size, bad K, bad scale, unknown option.

@@ -9,6 +9,8 @@
 //! readback. Weights travel as [`weights`] files (a header naming the preset, sizes and a
 //! checksum, then burn's record).
 
+// Benchmarks: only the CLI (`realreg bench …`) and the wasm `bench` exports compile them.
+#[cfg(any(feature = "bench", feature = "cli"))]
 pub mod bench;
 pub mod bpnet;
 pub mod config;

@@ -12,6 +12,8 @@ mod checkpoint;
 mod validate;
 
 #[cfg(not(target_arch = "wasm32"))]
+// Benchmarks: only the CLI (`realreg bench …`) and the wasm `bench` exports compile them.
+#[cfg(any(feature = "bench", feature = "cli"))]
 pub mod bench;
 #[cfg(not(target_arch = "wasm32"))]
 pub mod run;

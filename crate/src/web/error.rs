@@ -7,11 +7,12 @@ use wasm_bindgen::JsValue;
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Code {
     /// An argument is wrong: empty or non-finite points, a length that is not a multiple of 3,
-    /// a depth/mask of the wrong size, an unknown or ill-typed option.
+    /// a depth/mask of the wrong size, an unknown or ill-typed option, an unknown file format
+    /// name (the message names it).
     InvalidInput,
     /// File bytes do not parse as the named format (mesh, cloud, PNG).
     InvalidFile,
-    /// A method, refinement or format name that does not exist.
+    /// A method or refinement name that does not exist.
     UnknownMethod,
     /// A known method this build or registrar cannot run (no weights; a later issue).
     MethodUnavailable,

@@ -42,7 +42,7 @@ impl WasmMesh {
 /// Parses a mesh (`format`: "off", "ply", "obj" or "stl").
 #[wasm_bindgen(js_name = loadMesh)]
 pub fn load_mesh(bytes: &[u8], format: &str) -> Result<WasmMesh, JsValue> {
-    let format: MeshFormat = format.parse().map_err(with(Code::UnknownMethod))?;
+    let format: MeshFormat = format.parse().map_err(with(Code::InvalidInput))?;
     let inner = io::load_mesh(bytes, format, "<bytes>").map_err(format_error)?;
     Ok(WasmMesh { inner })
 }
@@ -50,7 +50,7 @@ pub fn load_mesh(bytes: &[u8], format: &str) -> Result<WasmMesh, JsValue> {
 /// Parses a point cloud (`format`: "ply" or "pcd") into xyz interleaved.
 #[wasm_bindgen(js_name = loadCloud)]
 pub fn load_cloud(bytes: &[u8], format: &str) -> Result<Vec<f32>, JsValue> {
-    let format: CloudFormat = format.parse().map_err(with(Code::UnknownMethod))?;
+    let format: CloudFormat = format.parse().map_err(with(Code::InvalidInput))?;
     Ok(io::load_cloud(bytes, format, "<bytes>")
         .map_err(format_error)?
         .to_flat())

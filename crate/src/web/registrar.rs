@@ -162,13 +162,14 @@ impl WasmRegistrar {
                     .into());
                 }
             }
+            // The score map read back, Sinkhorn (or the softmax) on the host: the inference
+            // path of `Bpnet::predict`.
             let input = net.pair_input(&s, &t, &engine.device);
-            let values: Vec<f32> = crate::net::read_f32(net.forward(input))
+            let scores = crate::net::read_f32(net.scores(input))
                 .await
-                .map_err(|e| WebError::new(Code::Internal, format!("readback: {e}")))?
-                .into_iter()
-                .map(f32::exp)
-                .collect();
+                .map_err(|e| WebError::new(Code::Internal, format!("readback: {e}")))?;
+            let mut values = net.log_probabilities(&scores, s.len(), t.len());
+            crate::net::vector::exp_in_place(&mut values);
             // Sinkhorn: (N + 1) × (M + 1) with the bins; softmax: N × M.
             let (rows, cols) = if values.len() == (s.len() + 1) * (t.len() + 1) {
                 (s.len() + 1, t.len() + 1)

@@ -41,7 +41,7 @@ pub fn boundary_schema() -> JsValue {
         )
         .done();
     let limits = Obj::new()
-        .set("maxNetPoints", super::MAX_NET_POINTS as f64)
+        .set("maxNetPoints", super::options::MAX_NET_POINTS as f64)
         .set("modelSamples", crate::register::MODEL_SAMPLES as f64)
         .set("lowConfidence", crate::register::LOW_CONFIDENCE as f64)
         .done();
