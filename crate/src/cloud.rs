@@ -1,6 +1,6 @@
 //! Point clouds: positions with optional per-point normals.
 
-use glam::Vec3;
+use glam::{DVec3, Vec3};
 
 use crate::transform::RigidTransform;
 
@@ -136,6 +136,47 @@ pub fn unflatten(xyz: &[f32]) -> Option<Vec<Vec3>> {
         return None;
     }
     Some(xyz.chunks_exact(3).map(Vec3::from_slice).collect())
+}
+
+/// Largest distance between two of `points` (0 for fewer than two).
+///
+/// Exact up to float rounding: pairs are visited in order of decreasing distance from the
+/// centroid and pruned with `‖a − b‖ ≤ ‖a − c‖ + ‖b − c‖` against the best distance so far
+/// (seeded by two farthest-point sweeps). Typically near-linear after the `O(n log n)` sort;
+/// the worst case (points on a sphere about their centroid) is the full `O(n²)`, fine for a
+/// few thousand points. BOP's `models_info.json` diameters are the same quantity over the
+/// mesh vertices.
+pub fn model_diameter(points: &[Vec3]) -> f32 {
+    if points.len() < 2 {
+        return 0.0;
+    }
+    let pts: Vec<DVec3> = points.iter().map(|p| p.as_dvec3()).collect();
+    let centre = pts.iter().copied().sum::<DVec3>() / pts.len() as f64;
+    let farthest_from = |a: DVec3| {
+        pts.iter().copied().fold((0.0f64, a), |best, p| {
+            let d = p.distance(a);
+            if d > best.0 { (d, p) } else { best }
+        })
+    };
+    let (_, a) = farthest_from(pts.first().copied().unwrap_or(centre));
+    let (mut best, b) = farthest_from(a);
+    best = best.max(farthest_from(b).0);
+
+    let mut by_radius: Vec<(f64, DVec3)> = pts.iter().map(|&p| (p.distance(centre), p)).collect();
+    by_radius.sort_by(|x, y| y.0.total_cmp(&x.0));
+    let slack = 1.0 + 1e-9;
+    for (i, &(ri, pi)) in by_radius.iter().enumerate() {
+        if 2.0 * ri * slack <= best {
+            break;
+        }
+        for &(rj, pj) in by_radius.iter().skip(i + 1) {
+            if (ri + rj) * slack <= best {
+                break;
+            }
+            best = best.max(pi.distance(pj));
+        }
+    }
+    best as f32
 }
 
 #[cfg(test)]

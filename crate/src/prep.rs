@@ -21,7 +21,9 @@ pub mod subsample;
 pub mod voxel;
 
 pub use crop::{partial_crop_knn, partial_crop_knn_from, plane_crop, plane_crop_with_normal};
-pub use normalise::{Normalisation, Prepared, normalise_mesh, normalise_model, normalise_target};
+pub use normalise::{
+    Normalisation, PairNormalisation, normalise_mesh, normalise_model, normalise_target,
+};
 pub use normals::estimate_normals;
 pub use pipeline::{Downsampled, PrepareConfig, PreparedPair, downsample_pair, prepare_pair};
 pub use subsample::{farthest_point_sample, random_subsample, subsample_exact};

@@ -95,12 +95,12 @@ pub fn normalise_target(
 /// `y_n = R_n x_n + t_n` between normalised clouds is, in original units,
 /// `y = R_n x + (c − R_n m + t_n / s)`: the rotation is unchanged and the map stays rigid.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Prepared {
+pub struct PairNormalisation {
     model: Normalisation,
     target: Normalisation,
 }
 
-impl Prepared {
+impl PairNormalisation {
     /// Normalises `model_points` ([`normalise_model`]) and `target_points`
     /// ([`normalise_target`] with the model's scale).
     pub fn new(model_points: &[Vec3], target_points: &[Vec3]) -> Result<Self, PrepError> {
@@ -221,7 +221,7 @@ mod tests {
             Vec3::new(35.0, -60.0, 950.0),
         );
         let target: Vec<Vec3> = model.iter().map(|&p| truth.apply_point(p)).collect();
-        let prep = Prepared::new(&model, &target).unwrap();
+        let prep = PairNormalisation::new(&model, &target).unwrap();
         let src_n: Vec<Vec3> = model.iter().map(|&p| prep.model().apply_point(p)).collect();
         let tgt_n: Vec<Vec3> = target
             .iter()
@@ -263,7 +263,7 @@ mod tests {
             c in prop::array::uniform3(-1000.0f32..1000.0),
             inv_s in 1.0f32..500.0,
         ) {
-            let prep = Prepared::from_parts(Normalisation { centre: m.into(), scale: 1.0 / inv_s }, c.into());
+            let prep = PairNormalisation::from_parts(Normalisation { centre: m.into(), scale: 1.0 / inv_s }, c.into());
             let back = prep.to_original(&prep.to_normalised(&pose));
             prop_assert_eq!(back.rotation, pose.rotation);
             prop_assert!((back.translation - pose.translation).length() < 1e-5 * 2000.0);

@@ -1,7 +1,7 @@
 //! The guideline-5 pipeline: normalise, voxel-downsample with one voxel size, subsample to
 //! fixed sizes (source larger than target), as the official code's `voxelization` does.
 
-use super::{PrepError, Prepared, subsample_exact, voxel_downsample};
+use super::{PairNormalisation, PrepError, subsample_exact, voxel_downsample};
 use crate::cloud::PointCloud;
 
 /// The paper's guideline-5 pipeline on normalised clouds (reference values from the official
@@ -39,8 +39,8 @@ pub struct PreparedPair {
     pub source: PointCloud,
     /// `cfg.num_target` observation points in the normalised target frame.
     pub target: PointCloud,
-    /// Undo with [`Prepared::to_original`].
-    pub normalisation: Prepared,
+    /// Undo with [`PairNormalisation::to_original`].
+    pub normalisation: PairNormalisation,
     /// The voxel size actually used (normalised units): `cfg.voxel_size`, or half of it when
     /// the source had too few voxels (see [`prepare_pair`]).
     pub voxel_size: f32,
@@ -66,7 +66,7 @@ pub fn prepare_pair(
     if !(cfg.voxel_size.is_finite() && cfg.voxel_size > 0.0) {
         return Err(PrepError::BadVoxelSize(cfg.voxel_size));
     }
-    let normalisation = Prepared::new(&model.points, &target.points)?;
+    let normalisation = PairNormalisation::new(&model.points, &target.points)?;
     // Independent streams for the two draws, derived from the one seed.
     let seeds = (cfg.seed, cfg.seed ^ 0x9E37_79B9_7F4A_7C15);
     let d = downsample_pair(

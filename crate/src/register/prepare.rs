@@ -5,7 +5,7 @@ use glam::Vec3;
 
 use super::{Method, RegisterError, RegisterOptions};
 use crate::cloud::PointCloud;
-use crate::eval::model_diameter;
+use crate::cloud::model_diameter;
 use crate::prep::{PrepareConfig, PreparedPair, estimate_normals, prepare_pair, voxel_downsample};
 
 /// Voxel size as a fraction of the model diameter when none is given.

@@ -101,7 +101,7 @@ mod tests {
 
     use super::*;
     use crate::cloud::PointCloud;
-    use crate::prep::{Normalisation, Prepared};
+    use crate::prep::{Normalisation, PairNormalisation};
     use crate::synth::Assignment;
     use crate::transform::RigidTransform;
 
@@ -113,7 +113,7 @@ mod tests {
             target: cloud(m),
             target_from_source: pose,
             assignment: Assignment::from_pairs(n, m, matches.iter().copied()),
-            normalisation: Prepared::from_parts(
+            normalisation: PairNormalisation::from_parts(
                 Normalisation {
                     centre: Vec3::ZERO,
                     scale: 1.0,

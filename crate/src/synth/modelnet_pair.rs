@@ -16,7 +16,9 @@ use super::sensor::standard_normal;
 use super::training_pair::TrainingPair;
 use super::{Batch, SynthError, check};
 use crate::cloud::PointCloud;
-use crate::prep::{Normalisation, Prepared, normalise_model, partial_crop_knn, random_subsample};
+use crate::prep::{
+    Normalisation, PairNormalisation, normalise_model, partial_crop_knn, random_subsample,
+};
 
 /// Settings of [`ModelNetGenerator`].
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -183,7 +185,7 @@ fn pair_of(
         target,
         target_from_source: pose,
         assignment,
-        normalisation: Prepared::from_parts(identity, glam::Vec3::ZERO),
+        normalisation: PairNormalisation::from_parts(identity, glam::Vec3::ZERO),
         camera_from_model: pose,
         source_voxels: before,
         voxel_size: 0.0,

@@ -18,7 +18,7 @@ use super::training_pair::{FixedSizes, TrainingPair, prepare_fixed};
 use super::visible::{SourceVisibility, connected_pieces, visible_from_around};
 use super::{Batch, SynthError, check};
 use crate::mesh::Mesh;
-use crate::prep::{Normalisation, Prepared, normalise_mesh};
+use crate::prep::{Normalisation, PairNormalisation, normalise_mesh};
 use crate::render::sample_surface;
 
 /// Image size of the visibility renders of [`SourceVisibility`] (pixels a side).
@@ -243,7 +243,7 @@ impl<S: MeshProvider> PairGenerator<S> {
         // The mesh is normalised already: the model's normalisation is the identity, the
         // target is centred on its mean with the model's scale (DESIGN.md, guideline 1).
         let centre = view.cloud.centroid().unwrap_or_default();
-        let prep = Prepared::from_parts(
+        let prep = PairNormalisation::from_parts(
             Normalisation {
                 centre: glam::Vec3::ZERO,
                 scale: 1.0,

@@ -2,7 +2,7 @@
 
 use super::assign::Assignment;
 use crate::cloud::PointCloud;
-use crate::prep::{PrepError, Prepared};
+use crate::prep::{PairNormalisation, PrepError};
 use crate::render::DepthMap;
 use crate::transform::RigidTransform;
 
@@ -18,8 +18,8 @@ pub struct TrainingPair {
     /// Ground-truth matches and outliers ([`super::assign`]).
     pub assignment: Assignment,
     /// Maps `target_from_source` back to [`Self::camera_from_model`]
-    /// ([`Prepared::to_original`]).
-    pub normalisation: Prepared,
+    /// ([`PairNormalisation::to_original`]).
+    pub normalisation: PairNormalisation,
     /// The pose in the scene: (normalised) model → camera for rendered pairs; equal to
     /// `target_from_source` for the ModelNet protocol.
     pub camera_from_model: RigidTransform,
@@ -61,7 +61,7 @@ pub(crate) struct FixedSizes {
 pub(crate) fn prepare_fixed(
     model: &PointCloud,
     target: &PointCloud,
-    prep: &Prepared,
+    prep: &PairNormalisation,
     sizes: FixedSizes,
     seeds: (u64, u64),
 ) -> Result<Fixed, PrepError> {

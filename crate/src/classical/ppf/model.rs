@@ -9,7 +9,7 @@ use glam::Vec3;
 use super::feature::{LocalFrame, Quantizer, pair_feature};
 use super::{PpfError, PpfModelOptions};
 use crate::cloud::PointCloud;
-use crate::eval::model_diameter;
+use crate::cloud::model_diameter;
 use crate::knn::KdIndex;
 use crate::prep::voxel_downsample;
 
