@@ -1,21 +1,15 @@
-//! Evaluation: pose-error metrics of the paper and of BOP (and, later, the benchmark runner
-//! and tables).
+//! Pose-error metrics of the paper and of BOP. (The runners that register whole datasets
+//! and report these live above [`crate::register`], in `crate::evaluate`.)
 //!
 //! - [`metrics`]: rotation and translation errors, the ModelNet translation MSE, the paper's
 //!   "mAP" accuracy curves and their thresholds;
 //! - [`add`]: ADD, ADD-S (ADI), model diameter, correctness at `0.1 · diameter`, and
 //!   [`evaluate_pose`] bundling them;
-//! - [`pair_eval`]: a method on synthetic pairs with known poses (`realreg eval render |
-//!   modelnet`), the paper's accuracy curves;
 //! - [`bop_errors`]: the BOP challenge's VSD, MSSD, MSPD and Average Recall;
-//! - `bop_eval` (native): every annotated instance of a BOP directory (`realreg eval bop`).
 
 pub mod add;
 pub mod bop_errors;
-#[cfg(all(feature = "net", not(target_arch = "wasm32")))]
-pub mod bop_eval;
 pub mod metrics;
-pub mod pair_eval;
 
 pub use add::{PoseErrors, add, add_s, evaluate_pose, is_correct_add, model_diameter};
 pub use metrics::{

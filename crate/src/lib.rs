@@ -24,11 +24,13 @@
 //! - [`synth`]: synthetic training and test data (rendered depth pairs, ModelNet protocol, corpus);
 //! - [`registration`]: the one result type of every method and its inlier statistics;
 //! - [`classical`]: ICP, FPFH, RANSAC, FGR, TEASER++, PPF;
-//! - [`eval`]: pose-error metrics, ADD(-S), the BOP errors and the evaluation runners;
+//! - [`eval`]: pose-error metrics, ADD(-S) and the BOP errors;
 //! - [`net`] (feature `net`): BPNet on burn (current-statistics batch norm, DGCNN,
 //!   transformer, Sinkhorn with an outlier bin, hard selection, NLL loss, weights);
 //! - [`train`] (feature `net`): the training loop, validation and checkpoints;
-//! - [`register`]: the registration entry point (preparation, methods by name, refinement);
+//! - [`register`]: the registration entry point, in stages ([`register::pipeline`]: prepare →
+//!   coarse → refine → finish), methods by name, refinement and confidence;
+//! - [`evaluate`]: the evaluation runners (`realreg eval render | modelnet | bop`);
 //! - `web` (wasm32 only): the wasm-bindgen surface, the only module that knows about JS;
 //! - `wasm_tests` (wasm32 tests only): the core's tests under node.
 
@@ -37,6 +39,7 @@ pub mod classical;
 pub mod cloud;
 pub mod depth;
 pub mod eval;
+pub mod evaluate;
 pub mod io;
 pub mod kabsch;
 pub mod knn;

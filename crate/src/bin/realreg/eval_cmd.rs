@@ -4,8 +4,8 @@
 use std::path::PathBuf;
 
 use clap::{Args, Subcommand};
-use realreg::eval::bop_eval::{BopEvalConfig, bop_csv, bop_table, eval_bop};
-use realreg::eval::pair_eval::{PairEval, eval_pairs, table_header, table_row};
+use realreg::evaluate::bop::{BopEvalConfig, bop_csv, bop_table, eval_bop};
+use realreg::evaluate::pairs::{PairEval, eval_pairs, table_header, table_row};
 use realreg::net::Bpnet;
 use realreg::register::cli::load_network;
 use realreg::register::{Method, NetRef, Refine, RegisterOptions};

@@ -55,12 +55,12 @@ pub struct BopInstance {
     /// [`crate::register::Registered::confidence`] of the pose (0 for a failed
     /// registration); the BOP CSV's `score`.
     pub confidence: f32,
-    /// BOP's VSD (τ = 0.05 … 0.5), MSSD (mm) and MSPD (px) ([`super::bop_errors`]), when
+    /// BOP's VSD (τ = 0.05 … 0.5), MSSD (mm) and MSPD (px) ([`crate::eval::bop_errors`]), when
     /// the dataset's models_info lists the object.
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub bop: Option<super::bop_errors::BopErrors>,
+    pub bop: Option<crate::eval::bop_errors::BopErrors>,
     /// Their recall over BOP 2019's thresholds (0 for a failed registration).
-    pub recall: super::bop_errors::InstanceRecall,
+    pub recall: crate::eval::bop_errors::InstanceRecall,
     /// A registration error (the instance counts as wrong).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub error: Option<String>,
@@ -296,8 +296,8 @@ fn instance_bop_errors(
     inst: &BopInstance,
 ) -> Result<
     Option<(
-        super::bop_errors::BopErrors,
-        super::bop_errors::InstanceRecall,
+        crate::eval::bop_errors::BopErrors,
+        crate::eval::bop_errors::InstanceRecall,
     )>,
     String,
 > {
@@ -319,7 +319,7 @@ fn instance_bop_errors(
     };
     let depth = scene.load_depth(inst.im_id).map_err(|e| e.to_string())?;
     let mesh = ds.load_model(inst.obj_id).map_err(|e| e.to_string())?;
-    let errors = super::bop_errors::bop_errors(
+    let errors = crate::eval::bop_errors::bop_errors(
         &mesh,
         info,
         &est,
