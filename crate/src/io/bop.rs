@@ -16,11 +16,10 @@
 //! are accepted within [`ROTATION_TOLERANCE`] and kept as given.
 
 mod check;
-#[cfg(all(test, not(target_arch = "wasm32")))]
-pub(crate) mod fixture;
 mod json;
 mod models_info;
 mod scene;
+mod target;
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -33,6 +32,7 @@ pub use check::{
     check_gt_alignment, posed_surface,
 };
 pub use scene::estimate_visibility;
+pub use target::{BopTarget, load_bop_target};
 
 use crate::camera::Intrinsics;
 use crate::io::FormatError;

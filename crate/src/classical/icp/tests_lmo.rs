@@ -5,7 +5,7 @@ use glam::Vec3;
 use super::*;
 use crate::eval::add;
 use crate::io::bop::BopDataset;
-use crate::io::bop::fixture::object_target;
+use crate::io::bop::load_bop_target;
 use crate::io::testdata::data_dir;
 use crate::prep::voxel_downsample;
 use crate::render::sample_surface;
@@ -14,7 +14,7 @@ use crate::render::sample_surface;
 fn lmo_object_5_ends_closer_to_the_ground_truth() {
     let dataset = BopDataset::new(data_dir().join("bop_lmo_sample"));
     let mesh = dataset.load_model(5).unwrap();
-    let target = object_target(&dataset, 2, 3, 5, &mesh).unwrap();
+    let target = load_bop_target(&dataset, 2, 3, 5, &mesh).unwrap();
     // 6 mm voxels (≈ 0.03 × the 201 mm diameter) on both clouds, as the measured anchors.
     let model = voxel_downsample(&sample_surface(&mesh, 20_000, 0), 6.0).unwrap();
     let scene = voxel_downsample(&target.cloud, 6.0).unwrap();

@@ -85,7 +85,7 @@ fn registers_the_real_lmo_can_within_add_tenth_diameter() {
     use crate::register::{Method, RegisterOptions, register};
     let dataset = lmo();
     let mesh = dataset.load_model(5).unwrap();
-    let target = crate::io::bop::fixture::object_target(&dataset, 2, 3, 5, &mesh).unwrap();
+    let target = crate::io::bop::load_bop_target(&dataset, 2, 3, 5, &mesh).unwrap();
     let model = sample_surface(&mesh, 20_000, 0);
     let opts = RegisterOptions {
         method: Method::Ppf,

@@ -1,30 +1,39 @@
-//! Test fixture: one BOP object instance's scene points and ground truth, for the tests of
-//! the methods below `register` (the points `register::bop::load_bop_target` gives).
+//! The target of one BOP object instance: its scene points (depth back-projected inside the
+//! visible mask) and its ground truth, for `realreg register --bop`, `eval bop` and the tests.
 
-use super::{BopDataset, BopError};
+use super::{BopDataset, BopError, MaskSource};
 use crate::cloud::PointCloud;
 use crate::depth::{BackprojectOptions, depth_to_points};
 use crate::mesh::Mesh;
 use crate::transform::RigidTransform;
 
 /// One object instance of a BOP image.
-pub(crate) struct ObjectTarget {
+#[derive(Clone, Debug, PartialEq)]
+pub struct BopTarget {
     /// Camera-frame points of the object (dataset unit, BOP: mm), no normals.
     pub cloud: PointCloud,
     /// The ground-truth `camera_from_model`, as in `scene_gt.json`.
     pub camera_from_model: RigidTransform,
+    /// Index of the instance in the image's `scene_gt.json` list (the first with `obj_id`).
+    pub gt_idx: usize,
+    /// `mask_visib/` file, or estimated from the ground truth when the file is absent.
+    pub mask_source: MaskSource,
+    /// From `models/models_info.json` when that file lists the object.
+    pub diameter: Option<f32>,
+    /// Whether `models_info.json` lists symmetries for the object (use ADD-S).
+    pub symmetric: bool,
 }
 
-/// Object `obj_id` of image `im_id` in scene `scene_id`: depth × `depth_scale`,
+/// Loads object `obj_id` of image `im_id` in scene `scene_id`: depth × `depth_scale`,
 /// back-projected inside the visible mask (BOP's `mask_visib` file, or estimated by
 /// rendering `mesh` — the object's model — at the ground-truth pose, as the toolkit does).
-pub(crate) fn object_target(
+pub fn load_bop_target(
     dataset: &BopDataset,
     scene_id: u32,
     im_id: u32,
     obj_id: u32,
     mesh: &Mesh,
-) -> Result<ObjectTarget, BopError> {
+) -> Result<BopTarget, BopError> {
     let scene = dataset.scene(scene_id)?;
     let image = scene.image(im_id)?;
     let (gt_idx, object) = image
@@ -37,7 +46,7 @@ pub(crate) fn object_target(
             what: format!("object {obj_id} in image {im_id}"),
         })?;
     let depth = scene.load_depth(im_id)?;
-    let (mask, _) = scene.visible_mask(im_id, gt_idx, &depth, mesh)?;
+    let (mask, mask_source) = scene.visible_mask(im_id, gt_idx, &depth, mesh)?;
     let opts = BackprojectOptions {
         depth_scale: image.depth_scale,
         mask: Some(&mask),
@@ -48,8 +57,18 @@ pub(crate) fn object_target(
             context: format!("image {im_id}, object {obj_id}: back-projection"),
             source,
         })?;
-    Ok(ObjectTarget {
+    let info = dataset
+        .models_info()
+        .ok()
+        .and_then(|m| m.get(&obj_id).cloned());
+    Ok(BopTarget {
         cloud,
         camera_from_model: object.camera_from_model,
+        gt_idx,
+        mask_source,
+        diameter: info.as_ref().map(|i| i.diameter),
+        symmetric: info.as_ref().is_some_and(|i| {
+            !i.symmetries_discrete.is_empty() || !i.symmetries_continuous.is_empty()
+        }),
     })
 }
