@@ -131,6 +131,39 @@ pub fn depth_to_points(
     depth_to_points_with_pixels(depth, k, options).map(|b| b.cloud)
 }
 
+/// A pixel of a depth image: column `u`, row `v`, and its row-major index.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Pixel {
+    pub u: u32,
+    pub v: u32,
+    pub index: usize,
+}
+
+/// The camera-frame point of every pixel whose metric depth is valid (finite and positive),
+/// for a row-major image `width` pixels wide: the one back-projection of real depth
+/// ([`depth_to_points`]: raw × scale, masked) and rendered depth (`synth`'s views of
+/// [`crate::render::DepthMap`]).
+pub fn backproject<'a>(
+    width: usize,
+    metric_depth: impl IntoIterator<Item = f32> + 'a,
+    k: &'a Intrinsics,
+) -> impl Iterator<Item = (Pixel, Vec3)> + 'a {
+    let w = width.max(1);
+    metric_depth
+        .into_iter()
+        .enumerate()
+        .filter(|(_, z)| z.is_finite() && *z > 0.0)
+        .map(move |(i, z)| {
+            let (u, v) = (i % w, i / w);
+            let pixel = Pixel {
+                u: u as u32,
+                v: v as u32,
+                index: i,
+            };
+            (pixel, k.unproject(u as f32, v as f32, z))
+        })
+}
+
 /// [`depth_to_points`], also returning the source pixel of every point.
 pub fn depth_to_points_with_pixels(
     depth: &DepthImage,
@@ -157,14 +190,17 @@ pub fn depth_to_points_with_pixels(
         None => None,
     };
     let mut out = Backprojection::default();
-    for (i, &raw) in depth.data.iter().enumerate() {
-        if raw == 0 || mask.is_some_and(|m| !m.get(i).copied().unwrap_or(false)) {
-            continue;
+    let metric = depth.data.iter().enumerate().map(|(i, &raw)| {
+        let masked_out = mask.is_some_and(|m| !m.get(i).copied().unwrap_or(false));
+        if raw == 0 || masked_out {
+            0.0
+        } else {
+            raw as f32 * scale
         }
-        let (u, v) = (i % w, i / w);
-        let p = k.unproject(u as f32, v as f32, raw as f32 * scale);
+    });
+    for (pixel, p) in backproject(w, metric, k) {
         out.cloud.points.push(p);
-        out.pixels.push((u as u32, v as u32));
+        out.pixels.push((pixel.u, pixel.v));
     }
     if let Some(max_dev) = options.max_distance_from_median
         && let Some(med) = median(out.cloud.points.iter().map(|p| p.z).collect())

@@ -143,16 +143,17 @@ impl ViewRenderer {
         let mut points = Vec::with_capacity(depth.valid_count());
         let mut normals = Vec::with_capacity(points.capacity());
         let mut pixels = Vec::with_capacity(points.capacity());
-        for (i, (&z, &f)) in depth.depth.iter().zip(face).enumerate() {
-            if z.is_nan() || z <= 0.0 || f == NO_FACE {
-                continue;
-            }
-            let (u, v) = (i % w, i / w);
-            let p = k.unproject(u as f32, v as f32, z);
+        let covered = depth
+            .depth
+            .iter()
+            .zip(face)
+            .map(|(&z, &f)| if f == NO_FACE { 0.0 } else { z });
+        for (pixel, p) in crate::depth::backproject(w, covered, &k) {
+            let f = face[pixel.index];
             let n = self.normals.get(f as usize).copied().unwrap_or(Vec3::ZERO);
             points.push(p);
             normals.push(if n.dot(p) > 0.0 { -n } else { n });
-            pixels.push((u as u32, v as u32));
+            pixels.push((pixel.u, pixel.v));
         }
         let cloud = PointCloud {
             points,
