@@ -70,8 +70,13 @@ pub enum SynthError {
         needed: usize,
         clipped: bool,
     },
-    #[error("mesh source: {0}")]
-    Source(String),
+    /// A draw asked for an item a source does not have.
+    #[error("{what} {index} does not exist: the source has {len}")]
+    NoSuchItem {
+        what: &'static str,
+        index: usize,
+        len: usize,
+    },
     #[error("degenerate mesh: {0}")]
     DegenerateMesh(String),
     #[error(transparent)]

@@ -1,5 +1,5 @@
-// One schema for the boundary: the TypeScript declarations (src/types.ts, src/errors.ts) must
-// name exactly what the Rust core accepts and returns. The core describes itself
+// One schema for the boundary: the TypeScript declarations (src/types.ts, src/errors.ts, and
+// the core's own block in crate/src/web/types.rs) must name exactly what the Rust core accepts. The core describes itself
 // (`boundarySchema()`, built from its own types: the serde field names of each options struct,
 // the error-code enum, the method and refinement names); this test fails when a key, a code or
 // a name is added or renamed on one side only.
@@ -14,15 +14,15 @@ const src = path.resolve(path.dirname(fileURLToPath(import.meta.url)), "../src")
 const types = readFileSync(path.join(src, "types.ts"), "utf8");
 const errors = readFileSync(path.join(src, "errors.ts"), "utf8");
 
-/** The property names of `export interface NAME … { … }` in types.ts (comments dropped). */
-function interfaceKeys(name) {
-  const start = types.indexOf(`export interface ${name} `);
-  assert.ok(start >= 0, `types.ts declares no interface ${name}`);
-  let i = types.indexOf("{", start) + 1;
+/** The property names of `export interface NAME … { … }` in `text` (comments dropped). */
+function interfaceKeys(name, text = types, file = "types.ts") {
+  const start = text.indexOf(`export interface ${name} `);
+  assert.ok(start >= 0, `${file} declares no interface ${name}`);
+  let i = text.indexOf("{", start) + 1;
   let depth = 1;
   let body = "";
   for (; depth > 0; i++) {
-    const c = types[i];
+    const c = text[i];
     if (c === "{") depth++;
     if (c === "}") depth--;
     if (depth > 0) body += c;
@@ -60,6 +60,17 @@ test("types.ts and errors.ts declare exactly what the core accepts", async () =>
   for (const [ts, rust] of pairs) {
     const declared = interfaceKeys(ts).filter((k) => !facadeOnly[ts].includes(k));
     assert.deepEqual(sorted(declared), sorted(schema.options[rust]), `${ts} (types.ts) vs the core's ${rust} options`);
+  }
+
+  // The core's own TypeScript block (web/types.rs, emitted into the wasm-bindgen .d.ts).
+  const rawDts = readFileSync(path.join(src, "../dist/wasm/cpu/realreg.d.ts"), "utf8");
+  for (const [ts, rust] of [
+    ["RawRegisterOptions", "register"],
+    ["RawTrainOptions", "train"],
+    ["RawDepthOptions", "depthToPoints"],
+    ["RawVisibleMaskOptions", "visibleMask"],
+  ]) {
+    assert.deepEqual(sorted(interfaceKeys(ts, rawDts, "realreg.d.ts")), sorted(schema.options[rust]), `${ts} (web/types.rs) vs the core's ${rust} options`);
   }
 
   assert.deepEqual(sorted(unionLiterals(types, "MethodName")), sorted(schema.methods), "MethodName vs the core's methods");

@@ -151,9 +151,11 @@ fn pair_of(
     shape: usize,
     rng: &mut Pcg64Mcg,
 ) -> Result<TrainingPair, SynthError> {
-    let (_, cloud) = shapes
-        .get(shape)
-        .ok_or_else(|| SynthError::Source(format!("no shape {shape}")))?;
+    let (_, cloud) = shapes.get(shape).ok_or(SynthError::NoSuchItem {
+        what: "shape",
+        index: shape,
+        len: shapes.len(),
+    })?;
     let source = random_subsample(cloud, cfg.num_points, rng.next_u64());
     let pose = PoseSampler {
         rotation: cfg.rotation,

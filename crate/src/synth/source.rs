@@ -26,9 +26,11 @@ impl MeshProvider for Vec<Mesh> {
         let n = self.len();
         check(n > 0, "mesh list", "is empty")?;
         let i = rng.random_range(0..n as u64) as usize;
-        self.get(i)
-            .cloned()
-            .ok_or_else(|| SynthError::Source(format!("index {i} of {n}")))
+        self.get(i).cloned().ok_or(SynthError::NoSuchItem {
+            what: "mesh",
+            index: i,
+            len: n,
+        })
     }
 }
 
