@@ -3,7 +3,7 @@
 //! `cargo run -p realreg --example write_weights -- OUT.rrw [SEED]`. The header's notes say
 //! `"random_init": true`, so tests (and people) can tell it from trained weights.
 
-use realreg::net::{Bpnet, BpnetConfig, cpu, weights};
+use realreg::net::{BpnetConfig, cpu, weights};
 
 fn main() -> std::process::ExitCode {
     let mut args = std::env::args().skip(1);
@@ -21,7 +21,8 @@ fn main() -> std::process::ExitCode {
     };
     let device = cpu();
     device.seed(seed);
-    let result = Bpnet::new(&BpnetConfig::small(), &device)
+    let result = BpnetConfig::small()
+        .init(&device)
         .map_err(|e| e.to_string())
         .and_then(|net| {
             let mut notes = serde_json::Map::new();
