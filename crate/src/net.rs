@@ -21,7 +21,6 @@ pub mod invariant;
 pub mod loss;
 pub mod norm;
 pub mod procrustes;
-pub mod register;
 pub mod select;
 pub mod sinkhorn;
 pub mod transformer;

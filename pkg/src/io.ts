@@ -131,10 +131,11 @@ export function depthToPoints(depth: Uint16Array | DepthImage, options: DepthToP
 }
 
 /** `count` area-weighted surface samples of a mesh with their face normals (seeded). */
-export function sampleSurface(mesh: Mesh, count: number = limits().modelSamples, seed = 0): Cloud {
+export function sampleSurface(mesh: Mesh, count?: number, seed = 0): Cloud {
   if (!isMesh(mesh)) throw new RealregError("INVALID_INPUT", `mesh must be what loadMesh returns, not ${describe(mesh)}`);
   return guard(() => {
-    const s = rawSync().sampleSurface(mesh.vertices, mesh.triangles, count, BigInt(Math.trunc(seed)));
+    const n = count ?? limits().modelSamples;
+    const s = rawSync().sampleSurface(mesh.vertices, mesh.triangles, n, BigInt(Math.trunc(seed)));
     return { kind: "cloud", points: s.points, normals: s.normals.length ? s.normals : undefined };
   });
 }
@@ -215,8 +216,9 @@ export function poseToBop(m: Matrix4): { rotation: number[]; translation: number
 /** A model cloud: meshes are surface-sampled (cached per mesh object). */
 const sampled = new WeakMap<Mesh, Map<string, Cloud>>();
 
-export function modelCloud(model: ModelInput, samples: number = limits().modelSamples, seed = 0): Cloud {
+export function modelCloud(model: ModelInput, count?: number, seed = 0): Cloud {
   if (isMesh(model)) {
+    const samples = count ?? limits().modelSamples;
     let byKey = sampled.get(model);
     if (!byKey) sampled.set(model, (byKey = new Map()));
     const key = `${samples}:${seed}`;

@@ -69,11 +69,11 @@ export interface Limits {
   lowConfidence: number;
 }
 
-let limitsCache: Limits | undefined;
+let limitsCache: Readonly<Limits> | undefined;
 
 /** The core's [`Limits`], read once from the CPU module. */
-export function limits(): Limits {
-  return (limitsCache ??= (rawSync().boundarySchema() as { limits: Limits }).limits);
+export function limits(): Readonly<Limits> {
+  return (limitsCache ??= Object.freeze((rawSync().boundarySchema() as { limits: Limits }).limits));
 }
 
 /** The WebGPU module (a separate artifact), loaded on first use. */

@@ -192,11 +192,16 @@ pub enum ConfigError {
     Heads { heads: usize, emb_dims: usize },
     #[error("sinkhorn needs iterations > 0, a positive lambda and a finite bin score")]
     Sinkhorn,
-    #[error("input needs at least 3 points per cloud and a positive voxel size")]
+    #[error("input needs 3 to {MAX_INPUT_POINTS} points per cloud and a positive voxel size")]
     Input,
     #[error("hard_threshold must be in [0, 1) (found {value})")]
     HardThreshold { value: f32 },
 }
+
+/// The most points per cloud a configuration's input may name (the npm package's bound on
+/// `numSource` / `numTarget` too): the input clouds are padded to these sizes and the
+/// attention is quadratic in them, so a weights header cannot make them large.
+pub const MAX_INPUT_POINTS: usize = 4096;
 
 /// BPNet's configuration. `Default` is [`BpnetConfig::small`].
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -292,14 +297,21 @@ impl BpnetConfig {
     /// carry at least 4 bytes for each of them, so a header cannot make the loader build a
     /// network larger than its payload.
     pub fn min_parameters(&self) -> u128 {
+        // Saturating: a hostile header's sizes must not wrap the bound to something small.
+        let mul = |a: u128, b: u128| a.saturating_mul(b);
         let mut c_in = self.edge_features.channels() as u128;
         let mut total = 0u128;
+        let mut concat = 0u128;
         for &c in &self.edge_channels {
-            total += c_in * c as u128;
+            total = total.saturating_add(mul(c_in, c as u128));
+            concat = concat.saturating_add(c as u128);
             c_in = c as u128;
         }
         let (d, ff) = (self.emb_dims as u128, self.ff_dims as u128);
-        total + self.concat_dims() as u128 * d + 3 * 4 * d * d + 2 * 2 * d * ff
+        total
+            .saturating_add(mul(concat, d))
+            .saturating_add(mul(12, mul(d, d)))
+            .saturating_add(mul(4, mul(d, ff)))
     }
 
     /// Fresh weights for these sizes on `device` (burn's default initialisers: PyTorch's for
@@ -365,7 +377,10 @@ impl BpnetConfig {
             return Err(ConfigError::Sinkhorn);
         }
         let i = &self.input;
-        if i.num_source < 3 || i.num_target < 3 || !(i.voxel_size.is_finite() && i.voxel_size > 0.0)
+        let points = 3..=MAX_INPUT_POINTS;
+        if !points.contains(&i.num_source)
+            || !points.contains(&i.num_target)
+            || !(i.voxel_size.is_finite() && i.voxel_size > 0.0)
         {
             return Err(ConfigError::Input);
         }

@@ -192,6 +192,17 @@ fn a_header_cannot_size_the_network_beyond_its_payload() {
     let wide_graph = resealed(&bytes, |h| h.config.k = 1 << 30);
     let err = weights::from_bytes(&wide_graph, None, &device).unwrap_err();
     assert!(err.to_string().contains("k must be in"), "{err}");
+    // Sizes whose products overflow any integer type, and header-sized input clouds.
+    let overflowing = resealed(&bytes, |h| {
+        h.config.emb_dims = 1 << 62;
+        h.config.heads = 1;
+        h.config.edge_channels = [usize::MAX / 2; 4];
+    });
+    let err = weights::from_bytes(&overflowing, None, &device).unwrap_err();
+    assert!(err.to_string().contains("parameters"), "{err}");
+    let huge_input = resealed(&bytes, |h| h.config.input.num_source = 100_000);
+    let err = weights::from_bytes(&huge_input, None, &device).unwrap_err();
+    assert!(err.to_string().contains("points per cloud"), "{err}");
     let lying = resealed(&bytes, |h| h.params += 1);
     let err = weights::from_bytes(&lying, None, &device).unwrap_err();
     assert!(err.to_string().contains("parameters"), "{err}");

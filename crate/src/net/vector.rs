@@ -5,13 +5,14 @@
 //! takes a few million exponentials in the Sinkhorn loop alone (`BENCHMARKS.md`, "Forward
 //! pass"). [`exp`] is a branch-free Cody–Waite reduction and a degree-7 polynomial: within
 //! 2 ulp of `f32::exp` on the range that matters (test), 0 below `MIN_EXP_ARG` (where `f32::exp`
-//! is subnormal or 0), saturated at `exp(88)` above 88, NaN for NaN. Reductions keep
+//! is below 1.2e-38), saturated at `exp(88)` above 88, NaN for NaN. Reductions keep
 //! [`LANES`] partial results, the pattern LLVM turns into vector registers without fast-math.
 
 /// Partial sums / maxima kept by the reductions.
 pub const LANES: usize = 8;
 
-/// Below this `exp` returns 0 (`f32::exp` gives a subnormal there).
+/// Below this `exp` returns 0 (`f32::exp` is below 1.2e-38 there: the smallest normal f32
+/// or a subnormal).
 pub const MIN_EXP_ARG: f32 = -87.33;
 const MAX_EXP_ARG: f32 = 88.0;
 

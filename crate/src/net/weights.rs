@@ -3,7 +3,10 @@
 //!
 //! Layout: `b"RRWEIGHT"`, a little-endian `u32` header length, the header as JSON
 //! ([`WeightsHeader`]), then the payload. Loading checks the magic, the format version, the
-//! payload length and CRC-32, that the header's configuration builds a network and, when the
+//! payload length and CRC-32, that the header's configuration is valid (k ≤
+//! [`super::config::MAX_K`], input sizes ≤ [`super::config::MAX_INPUT_POINTS`]) and needs no
+//! more parameters than the payload holds ([`BpnetConfig::min_parameters`], checked before the
+//! network is built), that the built network has the header's parameter count and, when the
 //! caller expects a preset or sizes, that they match — each a distinct [`WeightsError`].
 
 use burn::module::Module;

@@ -4,7 +4,8 @@
 //!
 //! - classical methods (`icp`, `icp-plane`, `icp-multistart`, `fgr`, `ransac`, `teaser`, `ppf`): one stage,
 //!   `register` — [`crate::register::register_with`] itself;
-//! - `bpnet`: `prepare` ([`crate::register::prepare_for`]: the method clouds and the network's
+//! - `bpnet`, `dcp` (the learned methods; `dcp` runs softmax-matcher weights and refuses
+//!   BPNet's): `prepare` ([`crate::register::prepare_for`]: the method clouds and the network's
 //!   pair), `network` (forward, selection, Kabsch — asynchronous readback on WebGPU — then
 //!   [`crate::register::pipeline::coarse_from_prediction`]), and `refine` when asked.
 
@@ -17,7 +18,7 @@ use super::engine::Engine;
 use super::error::{Code, WebError, WebResult, register_error};
 use crate::cloud::PointCloud;
 use crate::register::{
-    Coarse, Method, Prepared, RegisterOptions, Registered, pipeline, prepare_for, register_with,
+    Coarse, Prepared, RegisterOptions, Registered, pipeline, prepare_for, register_with,
 };
 use crate::registration::RegistrationResult;
 
@@ -74,7 +75,7 @@ impl Job {
         num_target: Option<usize>,
     ) -> WebResult<Job> {
         let stages = match opts.method {
-            Method::Bpnet => {
+            m if m.is_learned() => {
                 #[cfg(feature = "net")]
                 engine.require_net()?;
                 let mut s = vec![Stage::Prepare, Stage::Network];
@@ -170,6 +171,7 @@ impl Job {
         let stage = self.take_stage()?;
         let t0 = now_ms();
         let net = self.engine.require_net()?;
+        pipeline::check_network(self.opts.method, &net).map_err(register_error)?;
         let pair = self.network_pair()?;
         let p = net
             .predict_async(
@@ -230,6 +232,7 @@ impl Job {
     #[cfg(feature = "net")]
     fn run_network_cpu(&mut self) -> WebResult<()> {
         let net = self.engine.require_net()?;
+        pipeline::check_network(self.opts.method, &net).map_err(register_error)?;
         let pair = self.network_pair()?;
         let p = net
             .predict(

@@ -9,7 +9,11 @@ use super::error::{Code, WebError, WebResult};
 use crate::register::{Method, Refine};
 
 /// The most points (and pairs per fine-tuning batch) the network takes from JS: a bound that
-/// keeps one forward pass within a browser tab's memory.
+/// keeps one forward pass within a browser tab's memory — the one a weights header's input
+/// sizes are held to as well ([`crate::net::config::MAX_INPUT_POINTS`]).
+#[cfg(feature = "net")]
+pub const MAX_NET_POINTS: usize = crate::net::config::MAX_INPUT_POINTS;
+#[cfg(not(feature = "net"))]
 pub const MAX_NET_POINTS: usize = 4096;
 
 /// [`WebError`] (INVALID_INPUT) naming the first option above [`MAX_NET_POINTS`].
