@@ -194,7 +194,7 @@ fn a_header_cannot_size_the_network_beyond_its_payload() {
     assert!(err.to_string().contains("k must be in"), "{err}");
     // Sizes whose products overflow any integer type, and header-sized input clouds.
     let overflowing = resealed(&bytes, |h| {
-        h.config.emb_dims = 1 << 62;
+        h.config.emb_dims = usize::MAX / 4;
         h.config.heads = 1;
         h.config.edge_channels = [usize::MAX / 2; 4];
     });
