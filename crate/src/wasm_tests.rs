@@ -196,10 +196,11 @@ fn options_objects_reject_unknown_fields_with_a_code() {
         .err()
         .expect("ill-typed field");
     assert_eq!(code_of(&e), "INVALID_INPUT");
+    // An unknown file format is a bad argument, named in the message.
     let e = crate::web::load_mesh(b"OFF\n3 1 0\n", "gltf")
         .err()
         .expect("format");
-    assert_eq!(code_of(&e), "UNKNOWN_METHOD");
+    assert_eq!(code_of(&e), "INVALID_INPUT");
 }
 
 #[wasm_bindgen_test]
