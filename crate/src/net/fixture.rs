@@ -23,6 +23,13 @@ pub fn tiny_config() -> BpnetConfig {
     }
 }
 
+/// The committed tiny network ([`WEIGHTS`], [`tiny_config`]) on `device`.
+pub fn network(device: &Device) -> Bpnet {
+    weights::from_bytes(WEIGHTS, Some(&tiny_config()), device)
+        .expect("the committed fixture weights load")
+        .0
+}
+
 pub fn inputs() -> (Vec<Vec3>, Vec<Vec3>) {
     let cloud = |n: usize, phase: f32| -> Vec<Vec3> {
         (0..n)

@@ -260,9 +260,7 @@ fn bpnet_on_lmo_returns_a_rigid_pose_in_camera_units_and_needs_a_network() {
     // A small network with fixed weights (the shipped weights' accuracy is measured by the
     // evaluation, not here): the pipeline must give a rigid pose near the observation.
     let device = cpu();
-    let (net, _) =
-        crate::net::weights::from_bytes(fixture::WEIGHTS, Some(&fixture::tiny_config()), &device)
-            .unwrap();
+    let net = fixture::network(&device);
     let prepare = crate::prep::PrepareConfig::default();
     let n = NetRef {
         net: &net,
@@ -300,9 +298,7 @@ fn the_stages_one_at_a_time_give_register_with_bit_for_bit() {
         ..Default::default()
     };
     let device = cpu();
-    let (net, _) =
-        crate::net::weights::from_bytes(fixture::WEIGHTS, Some(&fixture::tiny_config()), &device)
-            .unwrap();
+    let net = fixture::network(&device);
     let input = crate::prep::PrepareConfig::default();
     let n = NetRef {
         net: &net,
