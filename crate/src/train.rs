@@ -27,7 +27,8 @@ pub use validate::{ValidationStats, validate};
 use burn::module::Module;
 use burn::optim::decay::WeightDecayConfig;
 use burn::optim::{AdamConfig, GradientsAccumulator, GradientsParams, ModuleOptimizer};
-use burn::tensor::{Device, Tensor, TensorData};
+use burn::tensor::{Device, Int, Tensor, TensorData};
+use glam::Vec3;
 use serde::{Deserialize, Serialize};
 
 pub use crate::net::NetInput;
@@ -75,6 +76,10 @@ pub enum Loss {
     /// PRNet's loss over its iterations ([`crate::net::prnet::prnet_loss`]: discounted pose
     /// MSE, cycle consistency, feature disparity) for a network with PRNet's head.
     Prnet,
+    /// IDAM's loss ([`crate::net::idam::idam_loss`]: matching cross-entropy, weight BCE,
+    /// significance MSE) for a network with IDAM's head, on points sampled from the ground
+    /// truth ([`crate::net::idam::training_selection`]).
+    Idam,
 }
 
 impl Loss {
@@ -83,6 +88,7 @@ impl Loss {
             Loss::Nll => "nll",
             Loss::PoseMse => "pose-mse",
             Loss::Prnet => "prnet",
+            Loss::Idam => "idam",
         }
     }
 }
@@ -94,7 +100,10 @@ impl std::str::FromStr for Loss {
             "nll" => Ok(Loss::Nll),
             "pose-mse" | "mse" => Ok(Loss::PoseMse),
             "prnet" => Ok(Loss::Prnet),
-            other => Err(format!("loss {other:?}: expected nll, pose-mse or prnet")),
+            "idam" => Ok(Loss::Idam),
+            other => Err(format!(
+                "loss {other:?}: expected nll, pose-mse, prnet or idam"
+            )),
         }
     }
 }
@@ -219,6 +228,64 @@ fn loss_of(net: &Bpnet, config: &OptimConfig, batch: &Batch, device: &Device) ->
         Loss::Prnet => {
             prnet_batch_loss(net, batch_input(batch, net.config(), device), batch, device)
         }
+        Loss::Idam => idam_batch_loss(net, batch_input(batch, net.config(), device), batch, device),
+    }
+}
+
+/// A seed that is a function of the batch (its ground-truth poses), so a resumed run draws
+/// what a straight one does.
+fn batch_seed(batch: &Batch) -> u64 {
+    batch
+        .rotation
+        .iter()
+        .chain(&batch.translation)
+        .fold(0xCBF2_9CE4_8422_2325u64, |h, v| {
+            (h ^ u64::from(v.to_bits())).wrapping_mul(0x0000_0100_0000_01B3)
+        })
+}
+
+/// [`Loss::Idam`] of a batch: the kept points sampled from each pair's ground truth (within
+/// `√2 ×` the input voxel: the reference's 0.05 at its resolution), then IDAM's loss.
+pub fn idam_batch_loss(net: &Bpnet, input: NetInput, batch: &Batch, device: &Device) -> Tensor<1> {
+    let (b, n, m) = (batch.batch, batch.n, batch.m);
+    // `Trainer::from_net` refuses the idam loss without IDAM's head.
+    let config = net.config().idam.unwrap_or_default();
+    let kept = config.kept(n, m);
+    let radius = std::f32::consts::SQRT_2 * net.config().input.voxel_size;
+    let seed = batch_seed(batch);
+    let points = |flat: &[f32]| -> Vec<Vec3> {
+        flat.chunks_exact(3)
+            .map(|p| Vec3::new(p[0], p[1], p[2]))
+            .collect()
+    };
+    let (mut src, mut tgt, mut pos) = (Vec::new(), Vec::new(), Vec::new());
+    for i in 0..b {
+        let r = &batch.rotation[9 * i..9 * i + 9];
+        let rotation =
+            glam::Mat3::from_cols_array(&[r[0], r[3], r[6], r[1], r[4], r[7], r[2], r[5], r[8]]);
+        let t = &batch.translation[3 * i..3 * i + 3];
+        let (s, tt, p) = crate::net::idam::training_selection(
+            &points(&batch.source[3 * n * i..3 * n * (i + 1)]),
+            &points(&batch.target[3 * m * i..3 * m * (i + 1)]),
+            (rotation, Vec3::new(t[0], t[1], t[2])),
+            radius,
+            kept,
+            seed.wrapping_add(i as u64),
+        );
+        src.extend(s);
+        tgt.extend(tt);
+        pos.extend(p);
+    }
+    let index = |v: Vec<i64>| Tensor::<2, Int>::from_data(TensorData::new(v, [b, kept]), device);
+    let positives = Tensor::<2>::from_data(TensorData::new(pos, [b, kept]), device);
+    let selection = crate::net::idam::Kept {
+        source: index(src),
+        target: index(tgt),
+        positives: Some(positives.clone()),
+    };
+    match net.idam_forward(input, Some(selection)) {
+        Some(out) => crate::net::idam::idam_loss(&out.iterations, positives, out.significance),
+        None => Tensor::zeros([1], device),
     }
 }
 
@@ -228,13 +295,7 @@ pub fn prnet_batch_loss(net: &Bpnet, input: NetInput, batch: &Batch, device: &De
     let b = batch.batch;
     // `Trainer::from_net` refuses the prnet loss without PRNet's head.
     let config = net.config().prnet.unwrap_or_default();
-    let seed = batch
-        .rotation
-        .iter()
-        .chain(&batch.translation)
-        .fold(0xCBF2_9CE4_8422_2325u64, |h, v| {
-            (h ^ u64::from(v.to_bits())).wrapping_mul(0x0000_0100_0000_01B3)
-        });
+    let seed = batch_seed(batch);
     let iterations = net.prnet_iterations(input, Some(seed));
     let r_gt = Tensor::<3>::from_data(TensorData::new(batch.rotation.clone(), [b, 3, 3]), device);
     let t_gt = Tensor::<2>::from_data(TensorData::new(batch.translation.clone(), [b, 3]), device);
@@ -327,6 +388,11 @@ impl Trainer {
         if (config.loss == Loss::Prnet) != net.config().prnet.is_some() {
             return Err(TrainError::Config(
                 "the prnet loss trains a network with PRNet's head, and only that".into(),
+            ));
+        }
+        if (config.loss == Loss::Idam) != net.config().idam.is_some() {
+            return Err(TrainError::Config(
+                "the idam loss trains a network with IDAM's head, and only that".into(),
             ));
         }
         let adam = AdamConfig::new().with_weight_decay(if config.weight_decay > 0.0 {

@@ -75,7 +75,7 @@ export interface ProgressEvent {
   steps: number;
 }
 
-export type MethodName = "icp" | "icp-plane" | "icp-multistart" | "fgr" | "ransac" | "teaser" | "ppf" | "bpnet" | "dcp" | "prnet" | "idam";
+export type MethodName = "icp" | "icp-plane" | "icp-multistart" | "fgr" | "ransac" | "teaser" | "ppf" | "bpnet" | "dcp" | "prnet" | "idam" | "idam-m";
 
 export interface RegisterOptions {
   /** Default `"bpnet"` (needs weights; bundled ones load by default). */

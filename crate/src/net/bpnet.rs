@@ -30,21 +30,35 @@ fn centroid_alignment(source: &[Vec3], target: &[Vec3]) -> RigidTransform {
     let mean = |p: &[Vec3]| p.iter().copied().sum::<Vec3>() / p.len().max(1) as f32;
     RigidTransform::from_translation(mean(target) - mean(source))
 }
+use super::idam::{self, IdamHead};
 use super::prnet::{self, Iteration, TemperatureNet};
 use super::transformer::Transformer;
 use crate::transform::RigidTransform;
 
 #[derive(Module, Debug)]
 pub struct Bpnet {
-    pub embed: Dgcnn,
-    pub pointer: Transformer,
+    /// DGCNN; `None` only for IDAM(GNN), whose head carries its own embedding.
+    pub embed: Option<Dgcnn>,
+    /// The transformer; `None` for IDAM (its head matches the embeddings directly).
+    pub pointer: Option<Transformer>,
     /// PRNet's temperature network (`config.prnet` set, [`super::prnet`]); `None` otherwise,
     /// so BPNet's and DCP's records are unchanged.
     pub temperature: Option<TemperatureNet>,
+    /// IDAM's head (`config.idam` set, [`super::idam`]); `None` otherwise.
+    pub idam: Option<IdamHead>,
     /// Sizes and switches (not persisted in the record: weight files carry them in their
     /// header).
     #[module(skip)]
     pub config: BpnetConfig,
+}
+
+/// IDAM's forward ([`Bpnet::idam_forward`]).
+#[derive(Clone, Debug)]
+pub struct IdamOutput {
+    pub iterations: Vec<idam::Iteration>,
+    pub kept: idam::Kept,
+    /// The kept points' significance: `[B, K]` source, `[B, K]` target.
+    pub significance: (Tensor<2>, Tensor<2>),
 }
 
 /// The network's input: a batch of source and target clouds with their static k-NN graphs
@@ -163,11 +177,16 @@ impl Bpnet {
     fn build(config: &BpnetConfig, device: &Device) -> Result<Self, NetError> {
         config.validate()?;
         Ok(Bpnet {
-            embed: config.dgcnn().init(device),
-            pointer: config.transformer().init(device),
+            embed: config.has_dgcnn().then(|| config.dgcnn().init(device)),
+            pointer: config
+                .has_transformer()
+                .then(|| config.transformer().init(device)),
             temperature: config
                 .prnet
                 .map(|p| TemperatureNet::new(config.emb_dims, p.temperature_hidden, device)),
+            idam: config
+                .idam
+                .map(|c| IdamHead::new(&c, config.emb_dims, &config.norm(), device)),
             config: config.clone(),
         })
     }
@@ -211,14 +230,43 @@ impl Bpnet {
     /// # Shapes
     /// `input` as [`Bpnet::forward`] → `([B, N, d], [B, M, d])`.
     pub fn features(&self, input: NetInput) -> (Tensor<3>, Tensor<3>) {
-        let src = self
-            .embed
-            .forward(input.source, input.source_graph, input.source_edges);
-        let tgt = self
-            .embed
-            .forward(input.target, input.target_graph, input.target_edges);
-        let (d_src, d_tgt) = self.pointer.forward(src.clone(), tgt.clone());
-        (relu(src + d_src), relu(tgt + d_tgt))
+        let (src, tgt) = self.embeddings(input);
+        match &self.pointer {
+            Some(pointer) => {
+                let (d_src, d_tgt) = pointer.forward(src.clone(), tgt.clone());
+                (relu(src + d_src), relu(tgt + d_tgt))
+            }
+            None => (src, tgt),
+        }
+    }
+
+    /// The per-point embeddings before the transformer: DGCNN's, or IDAM's GNN's.
+    ///
+    /// # Shapes
+    /// `input` as [`Bpnet::forward`] → `([B, N, d], [B, M, d])`.
+    pub fn embeddings(&self, input: NetInput) -> (Tensor<3>, Tensor<3>) {
+        let gnn = self.idam.as_ref().and_then(|h| h.gnn.as_ref());
+        match (gnn, &self.embed) {
+            (Some(gnn), _) => (
+                gnn.forward(input.source, input.source_graph),
+                gnn.forward(input.target, input.target_graph),
+            ),
+            (None, Some(embed)) => (
+                embed.forward(input.source, input.source_graph, input.source_edges),
+                embed.forward(input.target, input.target_graph, input.target_edges),
+            ),
+            // `BpnetConfig::validate` gives every network DGCNN or IDAM's GNN.
+            (None, None) => unreachable!("a network without an embedding"),
+        }
+    }
+
+    /// Reads one parameter back, so that every lazy operation before it has run (timing).
+    pub fn sync(&self) {
+        if let Some(embed) = &self.embed {
+            let _ = embed.norm5.gamma.val().into_data();
+        } else if let Some(head) = &self.idam {
+            let _ = head.significance.layers[0].weight.val().into_data();
+        }
     }
 
     /// The log matching probabilities of one pair from its read-back score map (`n × m`,
@@ -380,6 +428,63 @@ impl Bpnet {
         out
     }
 
+    /// IDAM's forward ([`super::idam`]) on `input`: the embeddings, the significance, the
+    /// kept points (`kept` from [`super::idam::training_selection`] in training, else the
+    /// most significant of each cloud) and the iterations. `None` without IDAM's head.
+    pub fn idam_forward(&self, input: NetInput, kept: Option<idam::Kept>) -> Option<IdamOutput> {
+        let (Some(cfg), Some(head)) = (self.config().idam, self.idam.as_ref()) else {
+            return None;
+        };
+        let [b, n, _] = input.source.dims();
+        let m = input.target.dims()[1];
+        let (source, target) = (input.source.clone(), input.target.clone());
+        let (fs, ft) = self.embeddings(input);
+        let (sig_s, sig_t) = (head.significance(fs.clone()), head.significance(ft.clone()));
+        let kept = kept.unwrap_or_else(|| {
+            let k = cfg.kept(n, m);
+            idam::Kept {
+                source: sig_s.clone().detach().argtopk(k, 1).reshape([b, k]),
+                target: sig_t.clone().detach().argtopk(k, 1).reshape([b, k]),
+                positives: None,
+            }
+        });
+        let significance = (
+            sig_s.gather(1, kept.source.clone()),
+            sig_t.gather(1, kept.target.clone()),
+        );
+        let iterations = idam::iterate(
+            head,
+            idam::take_rows(source, kept.source.clone()),
+            idam::take_rows(target, kept.target.clone()),
+            idam::take_rows(fs, kept.source.clone()),
+            idam::take_rows(ft, kept.target.clone()),
+        );
+        Some(IdamOutput {
+            iterations,
+            kept,
+            significance,
+        })
+    }
+
+    /// One pair's IDAM result packed for a single readback: the composed `R` (9, row-major)
+    /// and `t` (3), then per kept source point its index, its matched target index and its
+    /// final weight (`K` each): `[1, 12 + 3K]`.
+    fn idam_packed(&self, input: NetInput) -> Tensor<2> {
+        let device = input.source.device();
+        let Some(out) = self.idam_forward(input, None) else {
+            return Tensor::zeros([1, 0], &device);
+        };
+        let (r, t) = idam::composed_pose(&out.iterations, 1, &device);
+        let mut parts = vec![r.reshape([1, 9]), t];
+        if let Some(last) = out.iterations.last() {
+            let targets = out.kept.target.clone().gather(1, last.matched.clone());
+            parts.push(out.kept.source.clone().float());
+            parts.push(targets.float());
+            parts.push(last.weights.clone());
+        }
+        Tensor::cat(parts, 1)
+    }
+
     /// One pair's PRNet result packed for a single readback: the composed `R` (9, row-major)
     /// and `t` (3), then the last iteration's source keypoint indices and their matched
     /// target indices (`K` each): `[1, 12 + 2K]`.
@@ -402,15 +507,17 @@ impl Bpnet {
         Tensor::cat(parts, 1)
     }
 
-    /// The prediction from [`Bpnet::prnet_packed`]'s values.
-    fn finish_prnet(
+    /// The prediction from [`Bpnet::prnet_packed`]'s or [`Bpnet::idam_packed`]'s values
+    /// (`columns`: 2 index columns, or 3 with IDAM's weights, whose zero rows are dropped).
+    fn finish_packed(
         &self,
         source: &[Vec3],
         target: &[Vec3],
         packed: &[f32],
+        columns: usize,
     ) -> Result<Prediction, NetError> {
-        let bad = || NetError::Readback(format!("a PRNet result of {} values", packed.len()));
-        if packed.len() < 12 || (packed.len() - 12) % 2 != 0 {
+        let bad = || NetError::Readback(format!("a pose result of {} values", packed.len()));
+        if packed.len() < 12 || (packed.len() - 12) % columns != 0 {
             return Err(bad());
         }
         let r = glam::Mat3::from_cols_array(&[
@@ -421,8 +528,9 @@ impl Bpnet {
         if !(r.is_finite() && t.is_finite()) {
             return Err(NetError::NonFinite);
         }
-        let k = (packed.len() - 12) / 2;
+        let k = (packed.len() - 12) / columns;
         let matches: Vec<(u32, u32)> = (0..k)
+            .filter(|&i| columns < 3 || packed[12 + 2 * k + i] > 0.0)
             .map(|i| (packed[12 + i] as u32, packed[12 + k + i] as u32))
             .filter(|&(i, j)| (i as usize) < source.len() && (j as usize) < target.len())
             .collect();
@@ -440,6 +548,27 @@ impl Bpnet {
                 has_bin: false,
             },
         })
+    }
+
+    /// PRNet's or IDAM's packed result with its index columns; `None` for the score-map
+    /// networks (BPNet, DCP).
+    fn packed_head(
+        &self,
+        source: &[Vec3],
+        target: &[Vec3],
+        device: &Device,
+    ) -> Option<(Tensor<2>, usize)> {
+        let c = self.config();
+        if c.prnet.is_some() {
+            Some((
+                self.prnet_packed(self.pair_input(source, target, device)),
+                2,
+            ))
+        } else if c.idam.is_some() {
+            Some((self.idam_packed(self.pair_input(source, target, device)), 3))
+        } else {
+            None
+        }
     }
 
     fn check_input(source: &[Vec3], target: &[Vec3]) -> Result<(), NetError> {
@@ -463,13 +592,12 @@ impl Bpnet {
         device: &Device,
     ) -> Result<Prediction, NetError> {
         Self::check_input(source, target)?;
-        if self.config().prnet.is_some() {
-            let packed = self
-                .prnet_packed(self.pair_input(source, target, device))
+        if let Some((packed, columns)) = self.packed_head(source, target, device) {
+            let packed = packed
                 .into_data()
                 .try_to_vec::<f32>()
                 .map_err(|e| NetError::Readback(format!("{e:?}")))?;
-            return self.finish_prnet(source, target, &packed);
+            return self.finish_packed(source, target, &packed, columns);
         }
         let scores = self
             .scores(self.pair_input(source, target, device))
@@ -488,12 +616,9 @@ impl Bpnet {
         device: &Device,
     ) -> Result<Prediction, NetError> {
         Self::check_input(source, target)?;
-        if self.config().prnet.is_some() {
-            let packed =
-                super::read_f32(self.prnet_packed(self.pair_input(source, target, device)))
-                    .await
-                    .map_err(NetError::Readback)?;
-            return self.finish_prnet(source, target, &packed);
+        if let Some((packed, columns)) = self.packed_head(source, target, device) {
+            let packed = super::read_f32(packed).await.map_err(NetError::Readback)?;
+            return self.finish_packed(source, target, &packed, columns);
         }
         let scores = super::read_f32(self.scores(self.pair_input(source, target, device)))
             .await

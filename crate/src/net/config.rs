@@ -6,6 +6,7 @@ use serde::{Deserialize, Serialize};
 use super::NetError;
 use super::bpnet::Bpnet;
 use super::dgcnn::DgcnnConfig;
+use super::idam::{IdamConfig, IdamEmbedding};
 use super::norm::NormConfig;
 use super::prnet::PrnetConfig;
 use super::transformer::TransformerConfig;
@@ -202,6 +203,11 @@ pub enum ConfigError {
         super::prnet::MAX_ITERATIONS
     )]
     Prnet,
+    #[error(
+        "idam needs 1 to {max} iterations and GNN layers, a kept fraction in (0, 1], a positive hidden width, no PRNet head, and xyz edges for its GNN",
+        max = super::idam::MAX_ITERATIONS
+    )]
+    Idam,
 }
 
 /// The most points per cloud a configuration's input may name (the npm package's bound on
@@ -246,6 +252,11 @@ pub struct BpnetConfig {
     /// before PRNet existed) for BPNet and DCP.
     #[serde(default)]
     pub prnet: Option<PrnetConfig>,
+    /// IDAM's head ([`super::idam`]: significance elimination, iterative similarity
+    /// convolutions, hybrid weights) on the DGCNN or IDAM's GNN embedding, without the
+    /// transformer; `None` (the default, and in files written before IDAM existed) otherwise.
+    #[serde(default)]
+    pub idam: Option<IdamConfig>,
 }
 
 impl Default for BpnetConfig {
@@ -274,6 +285,7 @@ impl BpnetConfig {
             bn_eps: 1e-5,
             bn_momentum: 0.1,
             prnet: None,
+            idam: None,
         }
     }
 
@@ -304,6 +316,47 @@ impl BpnetConfig {
             prnet: Some(PrnetConfig::default()),
             ..Self::small()
         }
+    }
+
+    /// IDAM(GNN) at the small sizes, as the reference: its 5-layer, 64-channel GNN on the
+    /// k = 12 graph of xyz, running-statistics batch norm, its head ([`super::idam`]).
+    pub fn idam_small() -> Self {
+        BpnetConfig {
+            k: 12,
+            bn: BnMode::Running,
+            edge_features: EdgeFeatures::Xyz,
+            matcher: Matcher::Softmax,
+            selection: Selection::Weighted,
+            idam: Some(IdamConfig::default()),
+            ..Self::small()
+        }
+    }
+
+    /// IDAM-M: IDAM's head with the paper's guidelines — the DGCNN embedding (the small
+    /// sizes, BPNet's rotation-invariant edges), current-statistics batch norm, and the
+    /// normalised, voxelised input every network here gets.
+    pub fn idam_m_small() -> Self {
+        BpnetConfig {
+            edge_features: EdgeFeatures::Invariant,
+            matcher: Matcher::Softmax,
+            selection: Selection::Weighted,
+            idam: Some(IdamConfig {
+                embedding: IdamEmbedding::Dgcnn,
+                ..IdamConfig::default()
+            }),
+            ..Self::small()
+        }
+    }
+
+    /// Whether the network has the DGCNN embedding (all but IDAM(GNN)).
+    pub fn has_dgcnn(&self) -> bool {
+        self.idam
+            .is_none_or(|c| c.embedding == IdamEmbedding::Dgcnn)
+    }
+
+    /// Whether the network has the transformer (all but IDAM).
+    pub fn has_transformer(&self) -> bool {
+        self.idam.is_none()
     }
 
     /// A preset by name (`reference` | `small`).
@@ -339,11 +392,18 @@ impl BpnetConfig {
                 .saturating_add(mul(2, mul(h, h)))
                 .saturating_add(h)
         });
-        total
-            .saturating_add(mul(concat, d))
-            .saturating_add(mul(12, mul(d, d)))
-            .saturating_add(mul(4, mul(d, ff)))
-            .saturating_add(temperature)
+        if !self.has_dgcnn() {
+            total = 0;
+        } else {
+            total = total.saturating_add(mul(concat, d));
+        }
+        if self.has_transformer() {
+            total = total
+                .saturating_add(mul(12, mul(d, d)))
+                .saturating_add(mul(4, mul(d, ff)));
+        }
+        let idam = self.idam.map_or(0, |c| c.min_parameters(self.emb_dims));
+        total.saturating_add(temperature).saturating_add(idam)
     }
 
     /// Fresh weights for these sizes on `device` (burn's default initialisers: PyTorch's for
@@ -424,6 +484,13 @@ impl BpnetConfig {
         if self.prnet.is_some_and(|p| !p.is_valid()) {
             return Err(ConfigError::Prnet);
         }
+        if let Some(c) = self.idam {
+            let gnn_edges =
+                c.embedding == IdamEmbedding::Gnn && self.edge_features != EdgeFeatures::Xyz;
+            if !c.is_valid() || self.prnet.is_some() || gnn_edges {
+                return Err(ConfigError::Idam);
+            }
+        }
         Ok(())
     }
 
@@ -442,6 +509,7 @@ impl BpnetConfig {
             }
             macs += edge * k * p + self.concat_dims() as f64 * d * p;
         }
+        let embedding = macs;
         // One direction: encoder over `x` (memory), decoder over `y`.
         let direction = |x: f64, y: f64| {
             let encoder = 4.0 * d * d * x + 2.0 * x * x * d + 2.0 * d * ff * x;
@@ -465,6 +533,11 @@ impl BpnetConfig {
             }
             Matcher::Softmax => 4.0 * nf * mf,
         };
+        if let Some(c) = self.idam {
+            // The embedding (DGCNN's part of `macs` when it is IDAM's) and the head.
+            let dgcnn = if self.has_dgcnn() { embedding } else { 0.0 };
+            return 2.0 * (dgcnn + c.macs(n, m, self.emb_dims, self.k));
+        }
         match self.prnet {
             // Each iteration is a full embedding; its keypoint map replaces the matcher.
             Some(p) => {

@@ -48,6 +48,23 @@ pub fn tiny_prnet() -> BpnetConfig {
     }
 }
 
+/// [`tiny_config`] with IDAM's head on its GNN (k = 8, xyz, running statistics, three
+/// iterations), as `--preset idam` at tiny widths; `embedding` picks GNN or DGCNN.
+pub fn tiny_idam(embedding: crate::net::idam::IdamEmbedding) -> BpnetConfig {
+    BpnetConfig {
+        idam: Some(crate::net::idam::IdamConfig {
+            embedding,
+            hidden: 8,
+            gnn_layers: 2,
+            ..Default::default()
+        }),
+        bn: crate::net::BnMode::Running,
+        edge_features: crate::net::EdgeFeatures::Xyz,
+        matcher: crate::net::Matcher::Softmax,
+        ..tiny_config()
+    }
+}
+
 /// The committed tiny network ([`WEIGHTS`], [`tiny_config`]) on `device` (for the native
 /// registration tests).
 #[cfg(not(target_arch = "wasm32"))]

@@ -25,8 +25,8 @@ pub const FORMAT_VERSION: u32 = 1;
 #[serde(deny_unknown_fields)]
 pub struct WeightsHeader {
     pub format: u32,
-    /// `"bpnet"` for every network of [`BpnetConfig`] (BPNet, DCP and PRNet are its
-    /// switches; `config.prnet` tells PRNet apart).
+    /// `"bpnet"` for every network of [`BpnetConfig`] (BPNet, DCP, PRNet and IDAM are its
+    /// switches; `config.prnet` and `config.idam` tell PRNet and IDAM apart).
     pub model: String,
     /// The preset name of `config.size`.
     pub preset: String,
@@ -295,6 +295,16 @@ pub fn default_prnet_path() -> std::path::PathBuf {
 
 /// [`from_bytes`] on a file.
 #[cfg(not(target_arch = "wasm32"))]
+/// The bundled IDAM(GNN) baseline: `crate/weights/idam-small.rrw` ([`super::idam`]).
+pub fn default_idam_path() -> std::path::PathBuf {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("weights/idam-small.rrw")
+}
+
+/// The bundled IDAM-M (IDAM with the paper's guidelines): `crate/weights/idam-m-small.rrw`.
+pub fn default_idam_m_path() -> std::path::PathBuf {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("weights/idam-m-small.rrw")
+}
+
 pub fn load(
     path: &std::path::Path,
     expected: Option<&BpnetConfig>,

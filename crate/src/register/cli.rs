@@ -224,6 +224,8 @@ pub fn weights_path(method: Method, weights: Option<&Path>) -> Option<PathBuf> {
         Method::Bpnet => crate::net::weights::default_path,
         Method::Dcp => crate::net::weights::default_dcp_path,
         Method::Prnet => crate::net::weights::default_prnet_path,
+        Method::Idam => crate::net::weights::default_idam_path,
+        Method::IdamM => crate::net::weights::default_idam_m_path,
         _ => return None,
     };
     Some(weights.map_or_else(bundled, Path::to_path_buf))

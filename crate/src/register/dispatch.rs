@@ -127,9 +127,12 @@ pub(super) fn run(
                      loaded network)"
                 .to_owned(),
         }),
-        Method::Idam => Err(RegisterError::MethodUnavailable {
-            method: Method::Idam,
-            reason: "the learned baseline IDAM comes with a later issue".to_owned(),
+        Method::Idam | Method::IdamM => Err(RegisterError::MethodUnavailable {
+            method: opts.method,
+            reason: "it needs IDAM network weights (CLI: the bundled \
+                     crate/weights/idam-small.rrw or idam-m-small.rrw, or --weights; library: \
+                     register_with and a loaded network)"
+                .to_owned(),
         }),
     }
 }

@@ -1,4 +1,4 @@
-//! Method names (`icp|icp-plane|icp-multistart|fgr|ransac|teaser|ppf|bpnet|dcp|prnet|idam`) and the
+//! Method names (`icp|icp-plane|icp-multistart|fgr|ransac|teaser|ppf|bpnet|dcp|prnet|idam|idam-m`) and the
 //! refinement stage.
 
 use std::fmt;
@@ -23,16 +23,18 @@ pub enum Method {
     Teaser,
     /// Point-pair-feature voting (Drost 2010, Vidal 2018) (`ppf`).
     Ppf,
-    /// The learned methods (BPNet, DCP, PRNet run a network; IDAM is not built yet).
+    /// The learned methods: each runs a network of its kind (`bpnet`, `dcp`, `prnet`,
+    /// `idam`; `idam-m` is IDAM with the paper's guidelines, its own bundled weights).
     Bpnet,
     Dcp,
     Prnet,
     Idam,
+    IdamM,
 }
 
 impl Method {
     /// Every method, in the order of [`Method::NAMES`].
-    pub const ALL: [Method; 11] = [
+    pub const ALL: [Method; 12] = [
         Self::Icp,
         Self::IcpPlane,
         Self::IcpMultistart,
@@ -44,9 +46,10 @@ impl Method {
         Self::Dcp,
         Self::Prnet,
         Self::Idam,
+        Self::IdamM,
     ];
     /// The accepted names.
-    pub const NAMES: [&'static str; 11] = [
+    pub const NAMES: [&'static str; 12] = [
         "icp",
         "icp-plane",
         "icp-multistart",
@@ -58,12 +61,16 @@ impl Method {
         "dcp",
         "prnet",
         "idam",
+        "idam-m",
     ];
 
     /// The methods that run a network on the prepared pair ([`super::Prepared::net`]) —
-    /// BPNet, DCP and PRNet. (IDAM is learned too but not built yet.)
+    /// BPNet, DCP, PRNet, IDAM and IDAM-M.
     pub fn is_learned(self) -> bool {
-        matches!(self, Method::Bpnet | Method::Dcp | Method::Prnet)
+        matches!(
+            self,
+            Method::Bpnet | Method::Dcp | Method::Prnet | Method::Idam | Method::IdamM
+        )
     }
 
     /// The command-line name.

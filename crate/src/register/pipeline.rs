@@ -81,12 +81,13 @@ pub fn network_pair(
         })
 }
 
-/// DCP runs softmax-matcher weights, PRNet weights with PRNet's head, BPNet the rest: any
-/// other pairing is refused.
+/// DCP runs softmax-matcher weights, PRNet weights with PRNet's head, IDAM and IDAM-M weights
+/// with IDAM's head, BPNet the rest: any other pairing is refused.
 #[cfg(feature = "net")]
 pub fn check_network(method: Method, net: &crate::net::Bpnet) -> Result<(), RegisterError> {
     let softmax = net.config().matcher == crate::net::Matcher::Softmax;
     let prnet = net.config().prnet.is_some();
+    let idam = net.config().idam.is_some();
     let refuse = |reason: &str| {
         Err(RegisterError::MethodUnavailable {
             method,
@@ -94,10 +95,16 @@ pub fn check_network(method: Method, net: &crate::net::Bpnet) -> Result<(), Regi
         })
     };
     match method {
+        Method::Bpnet | Method::Dcp | Method::Prnet if idam => {
+            refuse("these weights are an IDAM network; run them with --method idam or idam-m")
+        }
         Method::Prnet if !prnet => {
             refuse("these weights have no PRNet head; prnet runs weights trained with --loss prnet")
         }
-        Method::Bpnet | Method::Dcp if prnet => {
+        Method::Idam | Method::IdamM if !idam => refuse(
+            "these weights have no IDAM head; idam and idam-m run weights trained with --loss idam",
+        ),
+        Method::Bpnet | Method::Dcp | Method::Idam | Method::IdamM if prnet => {
             refuse("these weights are a PRNet network; run them with --method prnet")
         }
         Method::Dcp if !softmax => refuse(

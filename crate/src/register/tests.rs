@@ -30,7 +30,7 @@ fn method_names_parse_and_list_the_accepted_ones() {
     assert!(
         e.contains("\"sift\"")
             && e.contains(
-                "icp, icp-plane, icp-multistart, fgr, ransac, teaser, ppf, bpnet, dcp, prnet, idam"
+                "icp, icp-plane, icp-multistart, fgr, ransac, teaser, ppf, bpnet, dcp, prnet, idam, idam-m"
             ),
         "{e}"
     );
@@ -83,7 +83,13 @@ fn unavailable_methods_and_bad_inputs_are_errors() {
             .map(|i| Vec3::new(i as f32, (i * i % 7) as f32, (i % 5) as f32))
             .collect(),
     );
-    for method in [Method::Bpnet, Method::Dcp, Method::Prnet, Method::Idam] {
+    for method in [
+        Method::Bpnet,
+        Method::Dcp,
+        Method::Prnet,
+        Method::Idam,
+        Method::IdamM,
+    ] {
         let opts = RegisterOptions {
             method,
             voxel_size: Some(0.5),
@@ -620,6 +626,56 @@ fn prnet_runs_prnet_weights_and_the_other_methods_refuse_them() {
         Err(RegisterError::MethodUnavailable { method, reason }) => {
             assert_eq!(method, Method::Prnet);
             assert!(reason.contains("PRNet head"), "{reason}");
+        }
+        other => panic!("{other:?}"),
+    }
+}
+
+#[cfg(feature = "net")]
+#[test]
+fn idam_runs_idam_weights_and_the_other_methods_refuse_them() {
+    let (cloud, prepare) = tiny_network_case();
+    let device = crate::net::cpu();
+    let opts = |method| RegisterOptions {
+        method,
+        voxel_size: Some(0.05),
+        ..Default::default()
+    };
+    let idam = crate::net::test_support::tiny_idam(crate::net::idam::IdamEmbedding::Gnn)
+        .init(&device)
+        .unwrap();
+    let n = NetRef {
+        net: &idam,
+        device: &device,
+        prepare: &prepare,
+    };
+    for method in [Method::Idam, Method::IdamM] {
+        let r = register_with(&cloud, &cloud, &opts(method), Some(n), &mut || 0.0).unwrap();
+        let pose = r.best().target_from_source;
+        assert!(pose.rotation.is_finite() && pose.translation.is_finite());
+        assert!(
+            r.correspondences.is_some_and(|c| c > 0),
+            "{:?}",
+            r.correspondences
+        );
+    }
+    for method in [Method::Bpnet, Method::Dcp, Method::Prnet] {
+        match register_with(&cloud, &cloud, &opts(method), Some(n), &mut || 0.0) {
+            Err(RegisterError::MethodUnavailable { method: m, reason }) => {
+                assert_eq!(m, method);
+                assert!(reason.contains("--method idam"), "{reason}");
+            }
+            other => panic!("{method}: {other:?}"),
+        }
+    }
+    let bpnet = crate::net::test_support::tiny_config()
+        .init(&device)
+        .unwrap();
+    let n = NetRef { net: &bpnet, ..n };
+    match register_with(&cloud, &cloud, &opts(Method::IdamM), Some(n), &mut || 0.0) {
+        Err(RegisterError::MethodUnavailable { method, reason }) => {
+            assert_eq!(method, Method::IdamM);
+            assert!(reason.contains("no IDAM head"), "{reason}");
         }
         other => panic!("{other:?}"),
     }

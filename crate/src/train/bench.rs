@@ -67,7 +67,7 @@ pub fn bench_train(
         for (i, batch) in batches.iter().enumerate() {
             let t = Instant::now();
             let s = trainer.step_on(batch)?;
-            let _ = trainer.net.embed.norm5.gamma.val().into_data();
+            trainer.net.sync();
             if i == 0 {
                 loss_first = s.loss;
             } else {
@@ -89,7 +89,7 @@ pub fn bench_train(
                 .optim
                 .step(optim.learning_rate, trainer.net.clone(), grads);
             // The step is lazy on no device here, but read one parameter to be sure it ran.
-            let _ = trainer.net.embed.norm5.gamma.val().into_data();
+            trainer.net.sync();
             let t_all = t.elapsed().as_secs_f64();
             if i == 0 {
                 loss_first = value;

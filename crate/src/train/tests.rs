@@ -141,6 +141,34 @@ fn prnet_training_fits_one_batch_and_needs_its_head() {
 }
 
 #[test]
+fn idam_training_fits_one_batch_and_needs_its_head() {
+    // IDAM's head on both embeddings: sampled kept points, similarity convolutions, its loss.
+    use crate::net::idam::IdamEmbedding;
+    for embedding in [IdamEmbedding::Gnn, IdamEmbedding::Dgcnn] {
+        let net = crate::net::test_support::tiny_idam(embedding);
+        let optim = OptimConfig {
+            loss: Loss::Idam,
+            learning_rate: 3e-3,
+            ..OPTIM
+        };
+        let mut t = Trainer::seeded(&net, optim, &cpu(), 1).unwrap();
+        let batch = pairs(4).next_batch(2).unwrap();
+        let losses: Vec<f32> = (0..80).map(|_| t.step_on(&batch).unwrap().loss).collect();
+        let mean = |l: &[f32]| l.iter().sum::<f32>() / l.len() as f32;
+        let (first, last) = (mean(&losses[..5]), mean(&losses[70..]));
+        assert!(losses.iter().all(|l| l.is_finite()), "{losses:?}");
+        assert!(
+            last < 0.6 * first,
+            "IDAM ({embedding:?}) loss {first} → {last}"
+        );
+        let e = Trainer::new(&tiny_config(), optim, &cpu()).err().unwrap();
+        assert!(e.to_string().contains("IDAM's head"), "{e}");
+        let e = Trainer::new(&net, OPTIM, &cpu()).err().unwrap();
+        assert!(e.to_string().contains("IDAM's head"), "{e}");
+    }
+}
+
+#[test]
 fn the_asynchronous_step_equals_the_synchronous_one() {
     let (mut a, mut b) = twins();
     let start = params(&a);

@@ -151,7 +151,7 @@ fn fifteen() -> f32 {
 #[serde(rename_all = "camelCase", deny_unknown_fields)]
 pub struct RegisterOpts {
     /// `icp`, `icp-plane`, `icp-multistart`, `fgr`, `ransac`, `teaser`, `ppf`, `bpnet`, `dcp`,
-    /// `prnet` (the learned ones run the registrar's weights; `idam`: later).
+    /// `prnet`, `idam`, `idam-m` (the learned ones run the registrar's weights).
     pub method: Option<String>,
     /// `"icp"`, `"icp-flips"`, or `"none"` / `null` for no refinement.
     #[serde(default)]

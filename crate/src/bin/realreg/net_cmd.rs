@@ -112,9 +112,16 @@ pub struct RecipeArgs {
     matcher: String,
     /// Training loss: nll (the paper's guideline 3) | pose-mse (DCP's SVD + MSE through a
     /// differentiable Procrustes) | prnet (PRNet's head and its loss: keypoints, hard Gumbel
-    /// matching, 3 iterations; use with --bn running --edge-features xyz for the reference).
+    /// matching, 3 iterations; use with --bn running --edge-features xyz for the reference) |
+    /// idam (IDAM's head and its loss: significance elimination, iterative similarity
+    /// convolutions, hybrid weights; the embedding set by --idam-embedding).
     #[arg(long, default_value = "nll")]
     loss: String,
+    /// IDAM's embedding with --loss idam: gnn (IDAM's 5-layer GNN on the k = 12 graph of xyz;
+    /// sets k = 12 and xyz edges, as the reference) | dgcnn (BPNet's DGCNN with --edge-features
+    /// and its k: IDAM-M with --bn current).
+    #[arg(long, default_value = "gnn")]
+    idam_embedding: String,
 }
 
 impl RecipeArgs {
@@ -189,6 +196,22 @@ impl RecipeArgs {
         let loss = self.loss.parse::<realreg::train::Loss>()?;
         if loss == realreg::train::Loss::Prnet {
             net.prnet = Some(realreg::net::prnet::PrnetConfig::default());
+        }
+        if loss == realreg::train::Loss::Idam {
+            use realreg::net::idam::{IdamConfig, IdamEmbedding};
+            let embedding = match self.idam_embedding.as_str() {
+                "gnn" => IdamEmbedding::Gnn,
+                "dgcnn" => IdamEmbedding::Dgcnn,
+                other => return Err(format!("--idam-embedding {other:?}: expected gnn or dgcnn")),
+            };
+            if embedding == IdamEmbedding::Gnn {
+                net.k = realreg::net::BpnetConfig::idam_small().k;
+                net.edge_features = realreg::net::EdgeFeatures::Xyz;
+            }
+            net.idam = Some(IdamConfig {
+                embedding,
+                ..IdamConfig::default()
+            });
         }
         net.validate().map_err(|e| e.to_string())?;
         let pair = PairConfig {
@@ -431,9 +454,23 @@ fn apply_preset(config: &mut BpnetConfig, preset: &str) -> Result<(), String> {
             config.heads = sizes.heads;
             config.ff_dims = sizes.ff_dims;
         }
+        "idam" | "idam-m" => {
+            let sizes = config.clone();
+            *config = BpnetConfig {
+                input: sizes.input,
+                ..if preset == "idam" {
+                    BpnetConfig::idam_small()
+                } else {
+                    BpnetConfig::idam_m_small()
+                }
+            };
+            config.size = sizes.size;
+            config.edge_channels = sizes.edge_channels;
+            config.emb_dims = sizes.emb_dims;
+        }
         p => {
             return Err(format!(
-                "--preset {p:?}: expected bpnet, dcp or prnet (idam is not built yet)"
+                "--preset {p:?}: expected bpnet, dcp, prnet, idam or idam-m"
             ));
         }
     }
@@ -529,11 +566,20 @@ mod tests {
         let mut b = BpnetConfig::small();
         apply_preset(&mut b, "bpnet").unwrap();
         assert_eq!((b.matcher, b.bn), (Matcher::Sinkhorn, BnMode::Current));
-        let e = apply_preset(&mut b, "idam").unwrap_err();
+        let e = apply_preset(&mut b, "idem").unwrap_err();
         assert!(
-            e.contains("\"idam\"") && e.contains("bpnet, dcp or prnet"),
+            e.contains("\"idem\"") && e.contains("bpnet, dcp, prnet, idam or idam-m"),
             "{e}"
         );
+        let mut i = BpnetConfig::small();
+        apply_preset(&mut i, "idam").unwrap();
+        let head = i.idam.expect("idam head");
+        assert_eq!((i.k, i.bn), (12, BnMode::Running));
+        assert_eq!(head.embedding, realreg::net::idam::IdamEmbedding::Gnn);
+        apply_preset(&mut i, "idam-m").unwrap();
+        let head = i.idam.expect("idam-m head");
+        assert_eq!((i.k, i.bn), (20, BnMode::Current));
+        assert_eq!(head.embedding, realreg::net::idam::IdamEmbedding::Dgcnn);
         let mut p = BpnetConfig::reference();
         apply_preset(&mut p, "prnet").unwrap();
         assert!(p.prnet.is_some() && p.bn == realreg::net::BnMode::Running);
