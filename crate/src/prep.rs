@@ -25,7 +25,9 @@ pub use normalise::{
     Normalisation, PairNormalisation, normalise_mesh, normalise_model, normalise_target,
 };
 pub use normals::estimate_normals;
-pub use pipeline::{Downsampled, PrepareConfig, PreparedPair, downsample_pair, prepare_pair};
+pub use pipeline::{
+    Downsampled, PrepAblation, PrepareConfig, PreparedPair, downsample_pair, prepare_pair,
+};
 pub use subsample::{farthest_point_sample, random_subsample, subsample_exact};
 pub use voxel::voxel_downsample;
 

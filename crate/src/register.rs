@@ -18,10 +18,11 @@
 //! [`crate::classical::ppf`]; the model's table is built on its first registration and
 //! reused while the same prepared model comes back, [`crate::classical::ppf::cached_model`]).
 //! Global methods ignore `init`. The learned methods run with a network
-//! ([`register_with`]): `bpnet` (Sinkhorn weights) and `dcp` (weights trained with the
-//! softmax matcher and the pose loss); without one, and for `prnet` and `idam` (not built
-//! yet), they answer [`RegisterError::MethodUnavailable`]; nothing falls back silently to
-//! another method.
+//! ([`register_with`]): `bpnet` (Sinkhorn weights), `dcp` (weights trained with the
+//! softmax matcher and the pose loss), `prnet` (weights with PRNet's head), `idam` and
+//! `idam-m` (weights with IDAM's head); without one, or with weights of another kind, they
+//! answer [`RegisterError::MethodUnavailable`]; nothing falls back silently to another
+//! method.
 
 pub mod bop;
 // The CLI's library side: files, and network weights for `--method bpnet`.

@@ -31,6 +31,8 @@ pub struct BopEvalConfig {
     pub min_target_points: Option<usize>,
     /// …and a visible fraction at least this.
     pub min_visib_fract: Option<f32>,
+    /// Guidelines 1 and 5 switched off at inference (the paper's Table 4).
+    pub ablation: crate::prep::PrepAblation,
 }
 
 impl BopEvalConfig {
@@ -50,6 +52,7 @@ impl BopEvalConfig {
             seed: 0,
             min_target_points: None,
             min_visib_fract: None,
+            ablation: Default::default(),
         }
     }
 }
@@ -218,6 +221,7 @@ pub fn eval_bop(
             selection: cfg.selection,
             points: cfg.points,
             viewpoint: None,
+            ablation: cfg.ablation,
         };
         let inst = match run(&args, &mut clock) {
             Ok(v) => {

@@ -54,8 +54,9 @@ pub fn bench_forward(
     for i in 0..=repeat.max(1) {
         // Timed from the host clouds: the k-NN graphs are part of the forward pass.
         let t0 = clock();
-        if config.prnet.is_some() {
-            // PRNet: its iterations and the pose (one readback); no separate tensor matcher.
+        if config.prnet.is_some() || config.idam.is_some() {
+            // PRNet, IDAM: their iterations and the pose (one readback); no separate tensor
+            // matcher.
             net.predict(&s, &t, &device)?;
             let t1 = clock();
             if i > 0 {

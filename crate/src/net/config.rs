@@ -174,6 +174,7 @@ impl InputConfig {
             num_source: self.num_source,
             num_target: self.num_target,
             seed,
+            ablation: Default::default(),
         }
     }
 }

@@ -109,6 +109,26 @@ impl PairNormalisation {
         Ok(Self { model, target })
     }
 
+    /// The ablation of guideline 1 ([`super::PrepAblation::shared_scale`] off): the model as
+    /// [`normalise_model`], the target on its own mean and scaled by its own extent
+    /// (`1 / max |y − c|_∞`), so the clouds no longer share a unit.
+    pub fn each_own_scale(
+        model_points: &[Vec3],
+        target_points: &[Vec3],
+    ) -> Result<Self, PrepError> {
+        let model = normalise_model(model_points)?;
+        let mut target = normalise_target(target_points, &model)?;
+        let half = target_points
+            .iter()
+            .map(|&p| (p - target.centre).abs().max_element())
+            .fold(0.0f32, f32::max);
+        if !(half > 0.0) {
+            return Err(PrepError::ZeroExtent { what: "target" });
+        }
+        target.scale = 1.0 / half;
+        Ok(Self { model, target })
+    }
+
     /// From a model normalisation and the target's centre (the scale is the model's).
     pub fn from_parts(model: Normalisation, target_centre: Vec3) -> Self {
         Self {
@@ -130,7 +150,10 @@ impl PairNormalisation {
 
     /// `camera_from_model` in original units from `tgtnorm_from_srcnorm`:
     /// `T(c) · S(1/s) · tgtnorm_from_srcnorm · S(s) · T(−m)`, i.e. `R = R_n`,
-    /// `t = c − R_n m + t_n / s` (computed in f64).
+    /// `t = c − R_n m + t_n / s_t` (computed in f64), `s_t` the target's scale. With one
+    /// shared scale (the guideline) the map is exact and rigid; with
+    /// [`Self::each_own_scale`] the normalised clouds differ by the scale `s_t / s_m`, which
+    /// a rigid pose cannot hold: the rotation and the image of the model's centre are kept.
     pub fn to_original(&self, tgtnorm_from_srcnorm: &RigidTransform) -> RigidTransform {
         let r = tgtnorm_from_srcnorm.rotation.as_dmat3();
         let (m, c, s) = self.parts();
@@ -138,7 +161,7 @@ impl PairNormalisation {
         RigidTransform::new(tgtnorm_from_srcnorm.rotation, t.as_vec3())
     }
 
-    /// The inverse of [`Self::to_original`]: `R_n = R`, `t_n = s (t − c + R m)`.
+    /// The inverse of [`Self::to_original`]: `R_n = R`, `t_n = s_t (t − c + R m)`.
     pub fn to_normalised(&self, camera_from_model: &RigidTransform) -> RigidTransform {
         let r: DMat3 = camera_from_model.rotation.as_dmat3();
         let (m, c, s) = self.parts();
@@ -146,11 +169,13 @@ impl PairNormalisation {
         RigidTransform::new(camera_from_model.rotation, t.as_vec3())
     }
 
+    /// The model's centre, the target's centre and the target's scale (the model's, unless
+    /// [`Self::each_own_scale`]).
     fn parts(&self) -> (DVec3, DVec3, f64) {
         (
             self.model.centre.as_dvec3(),
             self.target.centre.as_dvec3(),
-            self.model.scale as f64,
+            self.target.scale as f64,
         )
     }
 }
@@ -242,6 +267,43 @@ mod tests {
         assert!(
             rot_deg < 1e-3 && dt < 1e-5 * 950.0,
             "rot {rot_deg}° dt {dt}"
+        );
+    }
+
+    #[test]
+    fn with_each_cloud_on_its_own_scale_the_rotation_and_the_centre_image_map_back() {
+        // The target is half of the posed model (its own extent is smaller, so its scale
+        // differs from the model's); the truth in normalised frames is then a similarity.
+        let model = model_mm();
+        let truth = RigidTransform::from_axis_angle(
+            Vec3::new(0.2, 1.0, -0.4),
+            1.1,
+            Vec3::new(5.0, 8.0, 700.0),
+        );
+        let target: Vec<Vec3> = model
+            .iter()
+            .map(|&p| truth.apply_point(p))
+            .filter(|p| p.x < truth.translation.x)
+            .collect();
+        let own = PairNormalisation::each_own_scale(&model, &target).unwrap();
+        let shared = PairNormalisation::new(&model, &target).unwrap();
+        assert_eq!(own.model(), shared.model());
+        assert_eq!(own.target().centre, shared.target().centre);
+        assert!((own.target().scale - own.model().scale).abs() > 1e-3 * own.model().scale);
+        let back = own.to_original(&own.to_normalised(&truth));
+        let (rot_deg, dt) = back.difference(&truth);
+        assert!(rot_deg < 1e-3 && dt < 1e-3, "rot {rot_deg}° dt {dt}");
+        // The normalised truth maps the model centre onto the target frame's image of it.
+        let centre = own.model().centre;
+        let via = own
+            .to_normalised(&truth)
+            .apply_point(own.model().apply_point(centre));
+        let direct = own.target().apply_point(truth.apply_point(centre));
+        assert!((via - direct).length() < 1e-4, "{via} vs {direct}");
+        let flat = vec![Vec3::ONE; 5];
+        assert_eq!(
+            PairNormalisation::each_own_scale(&model, &flat),
+            Err(PrepError::ZeroExtent { what: "target" })
         );
     }
 

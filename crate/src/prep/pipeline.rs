@@ -18,6 +18,32 @@ pub struct PrepareConfig {
     pub num_target: usize,
     /// Seed of the random subsampling (PCG64-MCG; identical on every platform, wasm included).
     pub seed: u64,
+    /// Guidelines 1 and 5 as switches, for the ablation of the paper's Table 4 (both on by
+    /// default).
+    pub ablation: PrepAblation,
+}
+
+/// Turning guidelines 1 and 5 off at inference (the paper's Table 4, on real data).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct PrepAblation {
+    /// Guideline 1: the target scaled with the model's scale (`true`); `false` scales it by
+    /// its own extent (each cloud into `[-1, 1]` on its own, the usual ModelNet practice), so
+    /// the two clouds no longer share a unit and the pose maps back with the model's scale
+    /// dropped ([`PairNormalisation::to_original`]).
+    pub shared_scale: bool,
+    /// Guideline 5: one voxel grid for both clouds before the subsampling (`true`); `false`
+    /// subsamples the normalised clouds directly, so the model's uniform surface samples and
+    /// the depth map's view-dependent density stay as they are.
+    pub voxelise: bool,
+}
+
+impl Default for PrepAblation {
+    fn default() -> Self {
+        PrepAblation {
+            shared_scale: true,
+            voxelise: true,
+        }
+    }
 }
 
 impl Default for PrepareConfig {
@@ -27,6 +53,7 @@ impl Default for PrepareConfig {
             num_source: 1024,
             num_target: 768,
             seed: 0,
+            ablation: PrepAblation::default(),
         }
     }
 }
@@ -66,16 +93,29 @@ pub fn prepare_pair(
     if !(cfg.voxel_size.is_finite() && cfg.voxel_size > 0.0) {
         return Err(PrepError::BadVoxelSize(cfg.voxel_size));
     }
-    let normalisation = PairNormalisation::new(&model.points, &target.points)?;
+    let normalisation = if cfg.ablation.shared_scale {
+        PairNormalisation::new(&model.points, &target.points)?
+    } else {
+        PairNormalisation::each_own_scale(&model.points, &target.points)?
+    };
     // Independent streams for the two draws, derived from the one seed.
     let seeds = (cfg.seed, cfg.seed ^ 0x9E37_79B9_7F4A_7C15);
-    let d = downsample_pair(
-        &normalisation.model().apply(model),
-        &normalisation.target().apply(target),
-        cfg.voxel_size,
-        (cfg.num_source, cfg.num_target),
-        seeds,
-    )?;
+    let (source, target) = (
+        normalisation.model().apply(model),
+        normalisation.target().apply(target),
+    );
+    let sizes = (cfg.num_source, cfg.num_target);
+    let d = if cfg.ablation.voxelise {
+        downsample_pair(&source, &target, cfg.voxel_size, sizes, seeds)?
+    } else {
+        Downsampled {
+            source: subsample_exact(&source, sizes.0, seeds.0)?,
+            target: subsample_exact(&target, sizes.1, seeds.1)?,
+            source_voxels: source.len(),
+            target_voxels: target.len(),
+            voxel_size: cfg.voxel_size,
+        }
+    };
     Ok(PreparedPair {
         source: d.source,
         target: d.target,
@@ -229,6 +269,52 @@ mod tests {
         assert_eq!(pair.source.len(), 1024);
         assert_eq!(pair.target.len(), 768);
         assert_eq!(pair.voxel_size, PrepareConfig::default().voxel_size * 0.5);
+    }
+
+    #[test]
+    fn the_ablations_skip_the_voxel_grid_and_the_shared_scale() {
+        let model = box_surface_mm();
+        let truth = RigidTransform::from_axis_angle(
+            Vec3::new(0.3, -1.0, 0.4),
+            2.2,
+            Vec3::new(30.0, -20.0, 1000.0),
+        );
+        let partial = plane_crop(&model.transformed(&truth), 0.6, 7).unwrap();
+        let base = PrepareConfig {
+            seed: 3,
+            ..Default::default()
+        };
+        let off = |shared_scale, voxelise| PrepareConfig {
+            ablation: PrepAblation {
+                shared_scale,
+                voxelise,
+            },
+            ..base
+        };
+        let on = prepare_pair(&model, &partial, &base).unwrap();
+        let raw = prepare_pair(&model, &partial, &off(true, false)).unwrap();
+        assert_eq!((raw.source.len(), raw.target.len()), (1024, 768));
+        // Without the grid every kept point is an input point (normalised); with it, voxel
+        // centroids, most of which are not.
+        let normalised: Vec<Vec3> = on.normalisation.target().apply(&partial).points;
+        let is_input = |p: &Vec3| normalised.iter().any(|q| (*q - *p).length() < 1e-6);
+        assert!(raw.target.points.iter().all(is_input));
+        assert!(on.target.points.iter().filter(|p| !is_input(p)).count() > 100);
+        let own = prepare_pair(&model, &partial, &off(false, true)).unwrap();
+        // The target on its own scale: its farthest coordinate from its mean is 1.
+        let reach = own
+            .target
+            .points
+            .iter()
+            .map(|p| p.abs().max_element())
+            .fold(0.0f32, f32::max);
+        assert!((0.9..=1.0 + 1e-5).contains(&reach), "{reach}");
+        let (sm, st) = (
+            own.normalisation.model().scale,
+            own.normalisation.target().scale,
+        );
+        assert!((sm - st).abs() > 0.01 * sm, "{sm} vs {st}");
+        assert_eq!(own.normalisation.model(), on.normalisation.model());
     }
 
     #[test]

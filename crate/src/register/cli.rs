@@ -67,6 +67,8 @@ pub struct RegisterArgs {
     /// Where the camera is in the target's frame; `None`: the origin for depth and BOP
     /// targets (back-projected in the camera frame), unknown for cloud files.
     pub viewpoint: Option<crate::camera::Viewpoint>,
+    /// Guidelines 1 and 5 switched off for the network's input (the paper's Table 4).
+    pub ablation: crate::prep::PrepAblation,
 }
 
 /// Parses `--viewpoint`: `origin`, `unknown`, or `X,Y,Z` (the target's unit).
@@ -152,7 +154,10 @@ pub fn run(args: &RegisterArgs, clock: &mut dyn FnMut() -> f64) -> Result<Value,
     let net = load_net(args)?;
     // The network's own preparation (its weights say what it was trained on).
     let prepare = match &net {
-        Some((n, _)) => net_input(n.config().input, args.points)?.prepare_config(args.seed),
+        Some((n, _)) => crate::prep::PrepareConfig {
+            ablation: args.ablation,
+            ..net_input(n.config().input, args.points)?.prepare_config(args.seed)
+        },
         None => crate::prep::PrepareConfig {
             seed: args.seed,
             ..Default::default()

@@ -189,6 +189,7 @@ fn cli_run_reports_bop_names_and_gt_errors() {
         repeat: 2,
         weights: None,
         viewpoint: None,
+        ablation: Default::default(),
         selection: None,
         points: None,
     };
@@ -543,6 +544,7 @@ fn tiny_network_case() -> (PointCloud, crate::prep::PrepareConfig) {
         num_source: 48,
         num_target: 32,
         seed: 0,
+        ablation: Default::default(),
     };
     (cloud, prepare)
 }

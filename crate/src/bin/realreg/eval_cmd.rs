@@ -29,14 +29,15 @@ pub enum EvalCommand {
 
 #[derive(Args, Clone)]
 pub struct MethodArgs {
-    /// icp | icp-plane | icp-multistart | fgr | ransac | teaser | ppf | bpnet | dcp | prnet
+    /// icp | icp-plane | icp-multistart | fgr | ransac | teaser | ppf | bpnet | dcp | prnet |
+    /// idam | idam-m
     #[arg(long)]
     method: String,
     /// Refinement after the method: icp | icp-flips.
     #[arg(long)]
     refine: Option<String>,
-    /// Network weights (bpnet, dcp, prnet; default: the bundled crate/weights/bpnet-small.rrw,
-    /// for dcp crate/weights/dcp-small.rrw, for prnet crate/weights/prnet-small.rrw).
+    /// Network weights of a learned method (default: the bundled crate/weights/bpnet-small.rrw,
+    /// dcp-small.rrw, prnet-small.rrw, idam-small.rrw or idam-m-small.rrw).
     #[arg(long)]
     weights: Option<PathBuf>,
     #[arg(long, default_value_t = 0)]
@@ -50,6 +51,13 @@ pub struct MethodArgs {
     /// Network input points, source,target (default: the weights' own).
     #[arg(long)]
     points: Option<String>,
+    /// Ablation of guideline 1 (the paper's Table 4): scale the target by its own extent
+    /// instead of the model's scale.
+    #[arg(long)]
+    no_shared_scale: bool,
+    /// Ablation of guideline 5: subsample the normalised clouds without the voxel grid.
+    #[arg(long)]
+    no_voxel: bool,
 }
 
 impl MethodArgs {
@@ -69,6 +77,13 @@ impl MethodArgs {
             .as_deref()
             .map(crate::net_cmd::parse_selection)
             .transpose()
+    }
+
+    fn ablation(&self) -> realreg::prep::PrepAblation {
+        realreg::prep::PrepAblation {
+            shared_scale: !self.no_shared_scale,
+            voxelise: !self.no_voxel,
+        }
     }
 
     fn points(&self) -> Result<Option<(usize, usize)>, String> {
@@ -151,6 +166,7 @@ fn bop(a: &EvalBopArgs) -> Result<bool, String> {
         seed: a.m.seed,
         min_target_points: a.paper_filter.then_some(a.min_points),
         min_visib_fract: a.paper_filter.then_some(a.min_visib),
+        ablation: a.m.ablation(),
     };
     let mut bar = Progress::new("eval bop", 0);
     let e = eval_bop(&cfg, &mut |done, total| bar.update(done, total, ""))?;
@@ -192,7 +208,10 @@ fn run_pairs(m: &MethodArgs, pairs: &[TrainingPair], title: &str) -> Result<Pair
         .as_ref()
         .map(|n| realreg::register::cli::net_input(n.config().input, m.points()?))
         .transpose()?
-        .map(|input| input.prepare_config(m.seed));
+        .map(|input| realreg::prep::PrepareConfig {
+            ablation: m.ablation(),
+            ..input.prepare_config(m.seed)
+        });
     let net_ref = match (&net, &prepare) {
         (Some(n), Some(p)) => Some(NetRef {
             net: n,

@@ -6,7 +6,7 @@
 //!     ( --target CLOUD (.ply .pcd)
 //!     | --depth D.png --camera K.json [--mask M.png]
 //!     | --bop ROOT --scene S --im I --obj O )
-//!     [--init POSE.json] --method icp|icp-plane|icp-multistart|fgr|ransac|teaser|ppf|bpnet|dcp|prnet|idam
+//!     [--init POSE.json] --method icp|icp-plane|icp-multistart|fgr|ransac|teaser|ppf|bpnet|dcp|prnet|idam|idam-m
 //!     [--weights W.rrw] [--refine icp] [--voxel V] [--max-corr D] [--iters N] [--seed K] [--repeat N] --json
 //! ```
 
@@ -45,12 +45,12 @@ pub struct RegisterCliArgs {
     /// Start pose {"cam_R_m2c": [9], "cam_t_m2c": [3]} (ICP methods).
     #[arg(long)]
     init: Option<PathBuf>,
-    /// icp|icp-plane|icp-multistart|fgr|ransac|teaser|ppf|bpnet|dcp|prnet|idam
+    /// icp|icp-plane|icp-multistart|fgr|ransac|teaser|ppf|bpnet|dcp|prnet|idam|idam-m
     #[arg(long)]
     method: String,
-    /// Network weights of --method bpnet | dcp | prnet (default: the bundled
-    /// crate/weights/bpnet-small.rrw or $REALREG_WEIGHTS; for dcp crate/weights/dcp-small.rrw,
-    /// for prnet crate/weights/prnet-small.rrw).
+    /// Network weights of a learned method (default: the bundled
+    /// crate/weights/bpnet-small.rrw or $REALREG_WEIGHTS; for dcp, prnet, idam and idam-m
+    /// crate/weights/dcp-small.rrw, prnet-small.rrw, idam-small.rrw, idam-m-small.rrw).
     #[arg(long)]
     weights: Option<PathBuf>,
     /// Override the weights' selection (bpnet): hard | ransac | weighted.
@@ -135,6 +135,7 @@ pub fn register(args: &RegisterCliArgs) -> Result<bool, String> {
             .as_deref()
             .map(realreg::register::cli::parse_viewpoint)
             .transpose()?,
+        ablation: Default::default(),
     };
     let start = Instant::now();
     let report = run(&lib_args, &mut || start.elapsed().as_secs_f64() * 1e3)?;
