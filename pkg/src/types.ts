@@ -96,6 +96,10 @@ export interface RegisterOptions {
    * on, in their header's `config.input`; the bundled weights: 256 / 192). */
   numSource?: number;
   numTarget?: number;
+  /** Independent subsamplings of a learned method's input, 1 to 16 (default 1): every draw's
+   * poses become hypotheses of the `"icp-flips"` refinement (multi-hypothesis inference;
+   * each draw costs one more network pass). */
+  draws?: number;
   /** Surface samples when the model is a mesh (default 50 000, as the CLI). */
   modelSamples?: number;
   onProgress?: (e: ProgressEvent) => void;

@@ -195,6 +195,10 @@ test("bad input throws coded Errors (never a wasm trap) and the registrar keeps 
   await expectCode(reg.register(mesh, pts, { refine: "fgr" }), "UNKNOWN_METHOD");
   await expectCode(reg.register(mesh, pts, { method: "dcp" }), "METHOD_UNAVAILABLE");
   await expectCode(reg.register(mesh, pts, { method: "prnet" }), "METHOD_UNAVAILABLE", /PRNet head/);
+  await expectCode(reg.register(mesh, pts, { method: "idam" }), "METHOD_UNAVAILABLE", /IDAM head/);
+  await expectCode(reg.register(mesh, pts, { method: "idam-m" }), "METHOD_UNAVAILABLE", /IDAM head/);
+  await expectCode(reg.register(mesh, pts, { draws: 0 }), "INVALID_INPUT", /draws must be 1 to 16/);
+  await expectCode(reg.register(mesh, pts, { draws: 17 }), "INVALID_INPUT", /draws/);
   await expectCode(reg.register(mesh, pts, { initCameraFromModel: new Float32Array(15), method: "icp" }), "INVALID_INPUT", /16/);
   const sheared = new Float32Array([2, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1]);
   await expectCode(reg.register(mesh, pts, { initCameraFromModel: sheared, method: "icp" }), "INVALID_INPUT");

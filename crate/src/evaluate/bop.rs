@@ -33,6 +33,8 @@ pub struct BopEvalConfig {
     pub min_visib_fract: Option<f32>,
     /// Guidelines 1 and 5 switched off at inference (the paper's Table 4).
     pub ablation: crate::prep::PrepAblation,
+    /// Draws of the network input (multi-hypothesis inference; 1 by default).
+    pub draws: usize,
 }
 
 impl BopEvalConfig {
@@ -53,6 +55,7 @@ impl BopEvalConfig {
             min_target_points: None,
             min_visib_fract: None,
             ablation: Default::default(),
+            draws: 1,
         }
     }
 }
@@ -222,6 +225,7 @@ pub fn eval_bop(
             points: cfg.points,
             viewpoint: None,
             ablation: cfg.ablation,
+            draws: cfg.draws,
         };
         let inst = match run(&args, &mut clock) {
             Ok(v) => {

@@ -175,6 +175,7 @@ impl InputConfig {
             num_target: self.num_target,
             seed,
             ablation: Default::default(),
+            draws: 1,
         }
     }
 }

@@ -21,6 +21,18 @@ pub struct PrepareConfig {
     /// Guidelines 1 and 5 as switches, for the ablation of the paper's Table 4 (both on by
     /// default).
     pub ablation: PrepAblation,
+    /// Independent subsamplings of the network input per registration (1; 0 reads as 1):
+    /// draw `d` uses seed [`PrepareConfig::draw_seed`]`(d)`, and every draw's poses become
+    /// hypotheses of the `icp-flips` refinement (multi-hypothesis inference).
+    pub draws: usize,
+}
+
+impl PrepareConfig {
+    /// The subsampling seed of draw `d` (draw 0: `seed` itself).
+    pub fn draw_seed(&self, d: usize) -> u64 {
+        self.seed
+            .wrapping_add((d as u64).wrapping_mul(0xD1B5_4A32_D192_ED03))
+    }
 }
 
 /// Turning guidelines 1 and 5 off at inference (the paper's Table 4, on real data).
@@ -54,6 +66,7 @@ impl Default for PrepareConfig {
             num_target: 768,
             seed: 0,
             ablation: PrepAblation::default(),
+            draws: 1,
         }
     }
 }

@@ -69,6 +69,8 @@ pub struct RegisterArgs {
     pub viewpoint: Option<crate::camera::Viewpoint>,
     /// Guidelines 1 and 5 switched off for the network's input (the paper's Table 4).
     pub ablation: crate::prep::PrepAblation,
+    /// Draws of the network input ([`crate::prep::PrepareConfig::draws`]; 0 reads as 1).
+    pub draws: usize,
 }
 
 /// Parses `--viewpoint`: `origin`, `unknown`, or `X,Y,Z` (the target's unit).
@@ -156,6 +158,7 @@ pub fn run(args: &RegisterArgs, clock: &mut dyn FnMut() -> f64) -> Result<Value,
     let prepare = match &net {
         Some((n, _)) => crate::prep::PrepareConfig {
             ablation: args.ablation,
+            draws: args.draws.max(1),
             ..net_input(n.config().input, args.points)?.prepare_config(args.seed)
         },
         None => crate::prep::PrepareConfig {

@@ -48,15 +48,20 @@ pub fn coarse(
         #[cfg(feature = "net")]
         (true, Some(n)) => {
             check_network(opts.method, n.net)?;
-            let pair = network_pair(p, opts.method)?;
-            let prediction = n
-                .net
-                .predict(&pair.source.points, &pair.target.points, n.device)
-                .map_err(|source| RegisterError::Net {
-                    method: opts.method,
-                    source,
-                })?;
-            coarse_from_prediction(p, opts.method, &prediction)
+            let predict = |pair: &crate::prep::PreparedPair| {
+                n.net
+                    .predict(&pair.source.points, &pair.target.points, n.device)
+                    .map_err(|source| RegisterError::Net {
+                        method: opts.method,
+                        source,
+                    })
+            };
+            let mut coarse =
+                coarse_from_prediction(p, opts.method, &predict(network_pair(p, opts.method)?)?)?;
+            for pair in &p.net_draws {
+                add_draw(&mut coarse, pair, &predict(pair)?);
+            }
+            Ok(coarse)
         }
         _ => {
             #[cfg(not(feature = "net"))]
@@ -141,6 +146,20 @@ pub fn coarse_from_prediction(
         correspondences: Some(prediction.correspondences),
         matches,
     })
+}
+
+/// A further draw's prediction (on `pair`, one of [`Prepared::net_draws`]) into `coarse`:
+/// its pose and its hypotheses, in original units, become further hypotheses of the
+/// refinement (the first draw's pose stays the coarse result).
+#[cfg(feature = "net")]
+pub fn add_draw(
+    coarse: &mut Coarse,
+    pair: &crate::prep::PreparedPair,
+    prediction: &crate::net::Prediction,
+) {
+    let to_original = |pose| pair.normalisation.to_original(pose);
+    let poses = std::iter::once(&prediction.target_from_source).chain(&prediction.alternatives);
+    coarse.alternatives.extend(poses.map(to_original));
 }
 
 /// The refinement stage: [`super::refine`] from the coarse pose and its hypotheses when

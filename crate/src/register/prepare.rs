@@ -33,6 +33,9 @@ pub struct Prepared {
     /// with one voxel, subsampled to the network's sizes) and the map of its poses back to
     /// the original units ([`prepare_for`]).
     pub net: Option<PreparedPair>,
+    /// The further draws of the network input ([`PrepareConfig::draws`] − 1 of them, seeds
+    /// [`PrepareConfig::draw_seed`]`(1..)`).
+    pub net_draws: Vec<PreparedPair>,
 }
 
 /// Downsamples both clouds with one voxel size and adds the normals `opts.method` needs
@@ -56,7 +59,15 @@ pub fn prepare_for(
 ) -> Result<Prepared, RegisterError> {
     let mut p = prepare_method_clouds(model, target, opts)?;
     if let (true, Some(cfg)) = (opts.method.is_learned(), net) {
-        p.net = Some(prepare_pair(model, target, cfg).map_err(|e| net_prep_error(opts.method, e))?);
+        let draw = |d: usize| {
+            let cfg = PrepareConfig {
+                seed: cfg.draw_seed(d),
+                ..*cfg
+            };
+            prepare_pair(model, target, &cfg).map_err(|e| net_prep_error(opts.method, e))
+        };
+        p.net = Some(draw(0)?);
+        p.net_draws = (1..cfg.draws.max(1)).map(draw).collect::<Result<_, _>>()?;
     }
     Ok(p)
 }
@@ -125,6 +136,7 @@ fn prepare_method_clouds(
         voxel_size,
         icp_distance,
         net: None,
+        net_draws: Vec::new(),
     })
 }
 

@@ -190,6 +190,7 @@ fn cli_run_reports_bop_names_and_gt_errors() {
         weights: None,
         viewpoint: None,
         ablation: Default::default(),
+        draws: 1,
         selection: None,
         points: None,
     };
@@ -545,6 +546,7 @@ fn tiny_network_case() -> (PointCloud, crate::prep::PrepareConfig) {
         num_target: 32,
         seed: 0,
         ablation: Default::default(),
+        draws: 1,
     };
     (cloud, prepare)
 }
@@ -681,4 +683,44 @@ fn idam_runs_idam_weights_and_the_other_methods_refuse_them() {
         }
         other => panic!("{other:?}"),
     }
+}
+
+#[cfg(feature = "net")]
+#[test]
+fn further_draws_of_the_network_input_add_hypotheses_and_keep_the_first_pose() {
+    let (cloud, prepare) = tiny_network_case();
+    let device = crate::net::cpu();
+    let net = crate::net::test_support::tiny_config()
+        .init(&device)
+        .unwrap();
+    let opts = RegisterOptions {
+        method: Method::Bpnet,
+        voxel_size: Some(0.05),
+        ..Default::default()
+    };
+    let coarse_with = |draws: usize| {
+        let cfg = crate::prep::PrepareConfig { draws, ..prepare };
+        let p = prepare_for(&cloud, &cloud, &opts, Some(&cfg)).unwrap();
+        assert_eq!(p.net_draws.len(), draws.max(1) - 1);
+        let n = NetRef {
+            net: &net,
+            device: &device,
+            prepare: &cfg,
+        };
+        (pipeline::coarse(&p, &opts, Some(n)).unwrap(), p)
+    };
+    let (one, _) = coarse_with(1);
+    let (three, p) = coarse_with(3);
+    assert_eq!(
+        one.result.target_from_source,
+        three.result.target_from_source
+    );
+    assert!(three.alternatives.len() >= one.alternatives.len() + 2);
+    // The draws are different subsamplings (their own seeds).
+    assert_ne!(
+        p.net_draws[0].source.points,
+        p.net.as_ref().unwrap().source.points
+    );
+    assert_ne!(p.net_draws[0].source.points, p.net_draws[1].source.points);
+    assert_eq!(prepare.draw_seed(0), prepare.seed);
 }

@@ -73,6 +73,7 @@ impl Job {
         opts: RegisterOptions,
         num_source: Option<usize>,
         num_target: Option<usize>,
+        draws: usize,
     ) -> WebResult<Job> {
         let stages = match opts.method {
             m if m.is_learned() => {
@@ -102,11 +103,12 @@ impl Job {
                 num_source: n(num_source, d.num_source, "numSource")?,
                 num_target: n(num_target, d.num_target, "numTarget")?,
                 seed: opts.seed,
+                draws,
                 ..d
             }
         };
         #[cfg(not(feature = "net"))]
-        let _ = (num_source, num_target);
+        let _ = (num_source, num_target, draws);
         Ok(Job {
             engine,
             model,
@@ -182,6 +184,19 @@ impl Job {
             .await
             .map_err(super::error::net_error)?;
         self.finish_network(&p)?;
+        let draws = self.prepared.as_ref().map_or(0, |p| p.net_draws.len());
+        for d in 0..draws {
+            let pair = &self.prepared.as_ref().ok_or_else(order)?.net_draws[d];
+            let p = net
+                .predict_async(
+                    &pair.source.points,
+                    &pair.target.points,
+                    &self.engine.device,
+                )
+                .await
+                .map_err(super::error::net_error)?;
+            self.add_draw(d, &p)?;
+        }
         self.account(stage, now_ms() - t0);
         Ok(())
     }
@@ -241,7 +256,30 @@ impl Job {
                 &self.engine.device,
             )
             .map_err(super::error::net_error)?;
-        self.finish_network(&p)
+        self.finish_network(&p)?;
+        let draws = self.prepared.as_ref().map_or(0, |p| p.net_draws.len());
+        for d in 0..draws {
+            let pair = &self.prepared.as_ref().ok_or_else(order)?.net_draws[d];
+            let p = net
+                .predict(
+                    &pair.source.points,
+                    &pair.target.points,
+                    &self.engine.device,
+                )
+                .map_err(super::error::net_error)?;
+            self.add_draw(d, &p)?;
+        }
+        Ok(())
+    }
+
+    /// Draw `d + 1`'s prediction as further hypotheses ([`pipeline::add_draw`]).
+    #[cfg(feature = "net")]
+    fn add_draw(&mut self, d: usize, p: &crate::net::Prediction) -> WebResult<()> {
+        let prepared = self.prepared.as_ref().ok_or_else(order)?;
+        let coarse = self.coarse.as_mut().ok_or_else(order)?;
+        let pair = prepared.net_draws.get(d).ok_or_else(order)?;
+        pipeline::add_draw(coarse, pair, p);
+        Ok(())
     }
 
     #[cfg(feature = "net")]

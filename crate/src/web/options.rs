@@ -29,6 +29,17 @@ pub fn at_most_net_points(options: &[(&str, Option<usize>)]) -> Result<(), WebEr
     }
 }
 
+/// The `draws` option: 1 when absent, else 1 to [`MAX_DRAWS`].
+pub fn draws(value: Option<usize>) -> Result<usize, WebError> {
+    match value {
+        None => Ok(1),
+        Some(d @ 1..=MAX_DRAWS) => Ok(d),
+        Some(d) => Err(WebError::invalid(format!(
+            "draws must be 1 to {MAX_DRAWS} (found {d})"
+        ))),
+    }
+}
+
 /// Reads an options object; `undefined` / `null` give the defaults.
 pub fn parse<T: for<'de> Deserialize<'de> + Default>(value: JsValue, what: &str) -> WebResult<T> {
     if value.is_undefined() || value.is_null() {
@@ -163,7 +174,13 @@ pub struct RegisterOpts {
     /// BPNet's input sizes after preparation (defaults 1024 / 768).
     pub num_source: Option<usize>,
     pub num_target: Option<usize>,
+    /// Independent subsamplings of a learned method's input (1 to [`MAX_DRAWS`]; default 1):
+    /// every draw's poses are hypotheses of the `icp-flips` refinement.
+    pub draws: Option<usize>,
 }
+
+/// The most draws of the network input one registration may ask for.
+pub const MAX_DRAWS: usize = 16;
 
 impl RegisterOpts {
     /// The method; `default` when none is given.

@@ -123,6 +123,7 @@ impl WasmRegistrar {
             .map(|m| convert::pose(&m, "initCameraFromModel"))
             .transpose()?;
         at_most_net_points(&[("numSource", o.num_source), ("numTarget", o.num_target)])?;
+        let draws = options::draws(o.draws)?;
         let opts = crate::register::RegisterOptions {
             method,
             refine,
@@ -140,6 +141,7 @@ impl WasmRegistrar {
             opts,
             o.num_source,
             o.num_target,
+            draws,
         )?;
         Ok(WasmJob::new(job))
     }

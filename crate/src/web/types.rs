@@ -35,6 +35,7 @@ export interface RawRegisterOptions {
   iterations?: number;
   numSource?: number;
   numTarget?: number;
+  draws?: number;
 }
 /** Options of `WasmRegistrar.trainer`. */
 export interface RawTrainOptions {

@@ -58,6 +58,10 @@ pub struct MethodArgs {
     /// Ablation of guideline 5: subsample the normalised clouds without the voxel grid.
     #[arg(long)]
     no_voxel: bool,
+    /// Independent subsamplings of the network input; every draw's poses are hypotheses of
+    /// `--refine icp-flips` (multi-hypothesis inference).
+    #[arg(long, default_value_t = 1)]
+    draws: usize,
 }
 
 impl MethodArgs {
@@ -167,6 +171,7 @@ fn bop(a: &EvalBopArgs) -> Result<bool, String> {
         min_target_points: a.paper_filter.then_some(a.min_points),
         min_visib_fract: a.paper_filter.then_some(a.min_visib),
         ablation: a.m.ablation(),
+        draws: a.m.draws,
     };
     let mut bar = Progress::new("eval bop", 0);
     let e = eval_bop(&cfg, &mut |done, total| bar.update(done, total, ""))?;
@@ -210,6 +215,7 @@ fn run_pairs(m: &MethodArgs, pairs: &[TrainingPair], title: &str) -> Result<Pair
         .transpose()?
         .map(|input| realreg::prep::PrepareConfig {
             ablation: m.ablation(),
+            draws: m.draws.max(1),
             ..input.prepare_config(m.seed)
         });
     let net_ref = match (&net, &prepare) {

@@ -68,6 +68,10 @@ pub struct RegisterCliArgs {
     /// side that faces it.
     #[arg(long)]
     viewpoint: Option<String>,
+    /// Independent subsamplings of a learned method's input; every draw's poses are
+    /// hypotheses of `--refine icp-flips` (multi-hypothesis inference).
+    #[arg(long, default_value_t = 1)]
+    draws: usize,
     /// Voxel size (model units; default 0.03 × model diameter).
     #[arg(long)]
     voxel: Option<f32>,
@@ -136,6 +140,7 @@ pub fn register(args: &RegisterCliArgs) -> Result<bool, String> {
             .map(realreg::register::cli::parse_viewpoint)
             .transpose()?,
         ablation: Default::default(),
+        draws: args.draws,
     };
     let start = Instant::now();
     let report = run(&lib_args, &mut || start.elapsed().as_secs_f64() * 1e3)?;

@@ -184,6 +184,7 @@ fn refinement_problem(
         voxel_size: 0.03 * d,
         icp_distance: 0.09 * d,
         net: None,
+        net_draws: Vec::new(),
     };
     (p, pose, d)
 }
