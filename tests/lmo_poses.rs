@@ -74,7 +74,7 @@ fn difference(
 
 /// The rows `scripts/record-lmo-poses` records: every method, with the refinements the
 /// benchmarks report.
-const ROWS: [&str; 14] = [
+const ROWS: [&str; 16] = [
     "icp",
     "icp-plane",
     "icp-multistart",
@@ -89,6 +89,8 @@ const ROWS: [&str; 14] = [
     "bpnet+icp-flips",
     "dcp+icp",
     "prnet+icp",
+    "idam+icp",
+    "idam-m+icp",
 ];
 
 fn config(method: Method, refine: Option<Refine>, scene: u32, im: u32, obj: u32) -> BopEvalConfig {
