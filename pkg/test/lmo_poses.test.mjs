@@ -21,10 +21,9 @@ const TRANSLATION_TOLERANCE = 1e-5;
 // PRNet re-embeds the moved source three times and takes a hard arg-max over its keypoint
 // scores each time, so the last-bit differences of wasm's and native's matrix products can
 // flip a near-tied match and move the pose by ~1e-4 (object 5: |ΔR| 1.3e-4, |Δt|/|t| 7e-6).
-// Its row is held to 1e-3; a different match set or basin would move it by far more. IDAM's
-// rows too: its top-k significance, arg-max similarities and median weight threshold are
-// discrete choices on near-ties of the same kind.
-const TOLERANCE_OF_METHOD = { prnet: 1e-3, idam: 1e-3, "idam-m": 1e-3 };
+// Its row is held to 1e-3; a different match set or basin would move it by far more. (IDAM's
+// rows, one embedding and no re-embedding, agree to 4e-7 and keep the common tolerance.)
+const TOLERANCE_OF_METHOD = { prnet: 1e-3 };
 /** Objects whose package-built scene differs from the native one (see above). */
 const OTHER_INPUT = new Set([6, 8]);
 const golden = JSON.parse(readFileSync(new URL("../../tests/golden/lmo_poses.json", import.meta.url), "utf8"));
