@@ -281,7 +281,6 @@ pub fn idam_batch_loss(net: &Bpnet, input: NetInput, batch: &Batch, device: &Dev
     let selection = crate::net::idam::Kept {
         source: index(src),
         target: index(tgt),
-        positives: Some(positives.clone()),
     };
     match net.idam_forward(input, Some(selection)) {
         Some(out) => crate::net::idam::idam_loss(&out.iterations, positives, out.significance),

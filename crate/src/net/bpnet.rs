@@ -445,7 +445,6 @@ impl Bpnet {
             idam::Kept {
                 source: sig_s.clone().detach().argtopk(k, 1).reshape([b, k]),
                 target: sig_t.clone().detach().argtopk(k, 1).reshape([b, k]),
-                positives: None,
             }
         });
         let significance = (

@@ -286,13 +286,12 @@ impl IdamHead {
     }
 }
 
-/// The kept points of both clouds: indices `[B, K]` into the source and the target, and in
-/// training the rows whose pair is a true match (`[B, K]`, 1 or 0).
+/// The kept points of both clouds: indices `[B, K]` into the source and the target (in
+/// training from [`training_selection`], so that row `i`'s true match is column `i`).
 #[derive(Clone, Debug)]
 pub struct Kept {
     pub source: Tensor<2, Int>,
     pub target: Tensor<2, Int>,
-    pub positives: Option<Tensor<2>>,
 }
 
 /// The training selection of one pair (see the module docs): `kept` source indices, half of
