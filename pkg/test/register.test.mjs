@@ -142,6 +142,18 @@ test("BPNet returns a valid pose on the LM-O object", async () => {
   }
 });
 
+test("draws: further subsamplings of the network input keep the first draw's coarse pose", async () => {
+  if (!trained) return;
+  const one = await reg.register(o.mesh, o.points, { method: "bpnet", refine: "icp-flips" });
+  const three = await reg.register(o.mesh, o.points, { method: "bpnet", refine: "icp-flips", draws: 3 });
+  // Draw 0 is the usual input: the coarse pose is the same; the refinement sees more hypotheses
+  // and keeps the best by view score, so the refined pose explains the view at least as well.
+  assert.deepEqual(Array.from(three.coarse.cameraFromModel), Array.from(one.coarse.cameraFromModel));
+  assert.ok(isRigid(three.cameraFromModel));
+  assert.ok(three.confidence >= one.confidence - 1e-6, `${three.confidence} < ${one.confidence}`);
+  assert.ok(add(o.mesh.vertices, three.cameraFromModel, o.gtPose) < 0.1 * o.diameter);
+});
+
 test("progress events arrive in order; abort stops with an AbortError", async () => {
   const events = [];
   await reg.register(o.mesh, o.points, { method: "icp", initCameraFromModel: start, onProgress: (e) => events.push(e) });
