@@ -253,21 +253,19 @@ pub fn idam_batch_loss(net: &Bpnet, input: NetInput, batch: &Batch, device: &Dev
     let kept = config.kept(n, m);
     let radius = std::f32::consts::SQRT_2 * net.config().input.voxel_size;
     let seed = batch_seed(batch);
-    let points = |flat: &[f32]| -> Vec<Vec3> {
-        flat.chunks_exact(3)
-            .map(|p| Vec3::new(p[0], p[1], p[2]))
-            .collect()
-    };
+    // The slices are whole points (the batch's shapes are checked when it is packed).
+    let points = |flat: &[f32]| crate::cloud::unflatten(flat).unwrap_or_default();
     let (mut src, mut tgt, mut pos) = (Vec::new(), Vec::new(), Vec::new());
     for i in 0..b {
-        let r = &batch.rotation[9 * i..9 * i + 9];
-        let rotation =
-            glam::Mat3::from_cols_array(&[r[0], r[3], r[6], r[1], r[4], r[7], r[2], r[5], r[8]]);
-        let t = &batch.translation[3 * i..3 * i + 3];
+        // Row-major `R`: the columns of its transpose.
+        let truth = crate::transform::RigidTransform::new(
+            glam::Mat3::from_cols_slice(&batch.rotation[9 * i..9 * i + 9]).transpose(),
+            Vec3::from_slice(&batch.translation[3 * i..3 * i + 3]),
+        );
         let (s, tt, p) = crate::net::idam::training_selection(
             &points(&batch.source[3 * n * i..3 * n * (i + 1)]),
             &points(&batch.target[3 * m * i..3 * m * (i + 1)]),
-            (rotation, Vec3::new(t[0], t[1], t[2])),
+            &truth,
             radius,
             kept,
             seed.wrapping_add(i as u64),

@@ -490,10 +490,10 @@ impl Bpnet {
     fn prnet_packed(&self, input: NetInput) -> Tensor<2> {
         let device = input.source.device();
         let iterations = self.prnet_iterations(input, None);
-        let mut pose = prnet::identity(1, &device);
-        for it in &iterations {
-            pose = prnet::compose((it.r_ab.clone(), it.t_ab.clone()), pose);
-        }
+        let steps = iterations
+            .iter()
+            .map(|it| (it.r_ab.clone(), it.t_ab.clone()));
+        let pose = prnet::compose_all(1, &device, steps);
         let mut parts = vec![pose.0.reshape([1, 9]), pose.1];
         if let Some(last) = iterations.last() {
             let targets = last
@@ -519,11 +519,9 @@ impl Bpnet {
         if packed.len() < 12 || (packed.len() - 12) % columns != 0 {
             return Err(bad());
         }
-        let r = glam::Mat3::from_cols_array(&[
-            packed[0], packed[3], packed[6], packed[1], packed[4], packed[7], packed[2], packed[5],
-            packed[8],
-        ]);
-        let t = Vec3::new(packed[9], packed[10], packed[11]);
+        // Row-major `R`: the columns of its transpose.
+        let r = glam::Mat3::from_cols_slice(&packed[..9]).transpose();
+        let t = Vec3::from_slice(&packed[9..12]);
         if !(r.is_finite() && t.is_finite()) {
             return Err(NetError::NonFinite);
         }

@@ -80,20 +80,27 @@ pub fn knn_graph(points: Tensor<3>, k: usize) -> Tensor<3, Int> {
     neg_dist.argtopk(k, 2)
 }
 
-/// Edge features `[B, N, k, 6]`: `[x_j, x_i]` for the neighbours `j` of each point `i`.
-pub fn edge_features(points: Tensor<3>, graph: Tensor<3, Int>) -> Tensor<4> {
-    let [b, n, c] = points.dims();
-    let k = graph.dims()[2];
-    let device = points.device();
-    let offsets = Tensor::<1, Int>::arange(0..b as i64, &device)
+/// The k-NN `graph` `[B, N, k]` as row indices into the batch's `B · N` points, flattened
+/// (`[B · N · k]`): the index [`neighbours`] gathers with, built once per graph.
+pub fn neighbour_index(graph: Tensor<3, Int>) -> Tensor<1, Int> {
+    let [b, n, k] = graph.dims();
+    let offsets = Tensor::<1, Int>::arange(0..b as i64, &graph.device())
         .mul_scalar(n as i64)
         .reshape([b, 1, 1]);
-    let flat = (graph + offsets).reshape([b * n * k]);
-    let neighbours: Tensor<4> = points
-        .clone()
-        .reshape([b * n, c])
-        .select(0, flat)
-        .reshape([b, n, k, c]);
+    (graph + offsets).reshape([b * n * k])
+}
+
+/// Each point's `k` neighbours' features: `x` `[B, N, C]` at `index` ([`neighbour_index`])
+/// → `[B, N, k, C]`.
+pub fn neighbours(x: Tensor<3>, index: Tensor<1, Int>, k: usize) -> Tensor<4> {
+    let [b, n, c] = x.dims();
+    x.reshape([b * n, c]).select(0, index).reshape([b, n, k, c])
+}
+
+/// Edge features `[B, N, k, 6]`: `[x_j, x_i]` for the neighbours `j` of each point `i`.
+pub fn edge_features(points: Tensor<3>, graph: Tensor<3, Int>) -> Tensor<4> {
+    let k = graph.dims()[2];
+    let neighbours = neighbours(points.clone(), neighbour_index(graph), k);
     let centres = points.unsqueeze_dim::<4>(2).repeat_dim(2, k);
     Tensor::cat(vec![neighbours, centres], 3)
 }

@@ -42,7 +42,7 @@ use rand::seq::SliceRandom;
 use serde::{Deserialize, Serialize};
 
 use super::norm::{BatchNorm, NormConfig};
-use super::prnet::{compose, identity, move_points};
+use super::prnet::{compose_all, move_points};
 
 /// Which per-point embedding IDAM's head reads.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
@@ -218,21 +218,11 @@ impl Gnn {
 
     /// `points` `[B, N, 3]` with their k-NN `graph` `[B, N, k]` → `[B, N, d]`.
     pub fn forward(&self, points: Tensor<3>, graph: Tensor<3, Int>) -> Tensor<3> {
-        let [b, n, _] = points.dims();
         let k = graph.dims()[2];
-        let device = points.device();
-        let offsets = Tensor::<1, Int>::arange(0..b as i64, &device)
-            .mul_scalar(n as i64)
-            .reshape([b, 1, 1]);
-        let flat = (graph + offsets).reshape([b * n * k]);
+        let index = super::dgcnn::neighbour_index(graph);
         let mut x = points;
         for layer in &self.layers {
-            let c = x.dims()[2];
-            let neighbours: Tensor<4> = x
-                .clone()
-                .reshape([b * n, c])
-                .select(0, flat.clone())
-                .reshape([b, n, k, c]);
+            let neighbours = super::dgcnn::neighbours(x.clone(), index.clone(), k);
             let edges = neighbours - x.unsqueeze_dim::<4>(2);
             let pooled = layer.edge.forward(edges).max_dim(2).squeeze_dim::<3>(2);
             x = layer.node.forward(pooled);
@@ -301,12 +291,11 @@ pub struct Kept {
 pub fn training_selection(
     source: &[Vec3],
     target: &[Vec3],
-    target_from_source: (glam::Mat3, Vec3),
+    target_from_source: &crate::transform::RigidTransform,
     radius: f32,
     kept: usize,
     seed: u64,
 ) -> (Vec<i64>, Vec<i64>, Vec<f32>) {
-    let (r, t) = target_from_source;
     // Non-finite targets (never in generated pairs) leave every point without a neighbour.
     let index = crate::knn::KdIndex::build(target).ok();
     let nearest: Vec<(usize, f32)> = source
@@ -314,7 +303,7 @@ pub fn training_selection(
         .map(|&s| {
             index
                 .as_ref()
-                .and_then(|index| index.nearest(r * s + t))
+                .and_then(|index| index.nearest(target_from_source.apply_point(s)))
                 .map(|n| (n.index, n.distance()))
                 .unwrap_or((0, f32::INFINITY))
         })
@@ -438,9 +427,11 @@ pub fn composed_pose(
     b: usize,
     device: &Device,
 ) -> (Tensor<3>, Tensor<2>) {
-    iterations.iter().fold(identity(b, device), |pose, it| {
-        compose((it.r.clone(), it.t.clone()), pose)
-    })
+    compose_all(
+        b,
+        device,
+        iterations.iter().map(|it| (it.r.clone(), it.t.clone())),
+    )
 }
 
 /// Binary cross-entropy with logits, averaged: `max(x, 0) − x y + log(1 + e^{−|x|})`.

@@ -198,6 +198,18 @@ pub fn compose(
     (r2.matmul(r1), t)
 }
 
+/// The poses `steps` (each applied after the ones before it) composed into one, starting from
+/// `b` identities: `[B, 3, 3]`, `[B, 3]`.
+pub fn compose_all(
+    b: usize,
+    device: &Device,
+    steps: impl IntoIterator<Item = (Tensor<3>, Tensor<2>)>,
+) -> (Tensor<3>, Tensor<2>) {
+    steps
+        .into_iter()
+        .fold(identity(b, device), |pose, step| compose(step, pose))
+}
+
 /// `b` identity rotations and zero translations.
 pub fn identity(b: usize, device: &Device) -> (Tensor<3>, Tensor<2>) {
     let eye: Vec<f32> = (0..b)

@@ -551,6 +551,24 @@ fn tiny_network_case() -> (PointCloud, crate::prep::PrepareConfig) {
     (cloud, prepare)
 }
 
+/// Registers `cloud` onto itself with `method` and the network of `n`, which the method must
+/// refuse as unavailable, with a reason that mentions `needle`.
+#[cfg(feature = "net")]
+fn assert_refused(cloud: &PointCloud, method: Method, n: NetRef<'_>, needle: &str) {
+    let opts = RegisterOptions {
+        method,
+        voxel_size: Some(0.05),
+        ..Default::default()
+    };
+    match register_with(cloud, cloud, &opts, Some(n), &mut || 0.0) {
+        Err(RegisterError::MethodUnavailable { method: m, reason }) => {
+            assert_eq!(m, method);
+            assert!(reason.contains(needle), "{method}: {reason}");
+        }
+        other => panic!("{method}: {other:?}"),
+    }
+}
+
 #[cfg(feature = "net")]
 #[test]
 fn dcp_runs_softmax_weights_and_refuses_sinkhorn_ones() {
@@ -577,13 +595,7 @@ fn dcp_runs_softmax_weights_and_refuses_sinkhorn_ones() {
         .init(&device)
         .unwrap();
     let n = NetRef { net: &bpnet, ..n };
-    match register_with(&cloud, &cloud, &opts, Some(n), &mut || 0.0) {
-        Err(RegisterError::MethodUnavailable { method, reason }) => {
-            assert_eq!(method, Method::Dcp);
-            assert!(reason.contains("softmax"), "{reason}");
-        }
-        other => panic!("{other:?}"),
-    }
+    assert_refused(&cloud, Method::Dcp, n, "softmax");
 }
 
 #[cfg(feature = "net")]
@@ -614,25 +626,13 @@ fn prnet_runs_prnet_weights_and_the_other_methods_refuse_them() {
         r.correspondences
     );
     for method in [Method::Bpnet, Method::Dcp] {
-        match register_with(&cloud, &cloud, &opts(method), Some(n), &mut || 0.0) {
-            Err(RegisterError::MethodUnavailable { method: m, reason }) => {
-                assert_eq!(m, method);
-                assert!(reason.contains("--method prnet"), "{reason}");
-            }
-            other => panic!("{method}: {other:?}"),
-        }
+        assert_refused(&cloud, method, n, "--method prnet");
     }
     let bpnet = crate::net::test_support::tiny_config()
         .init(&device)
         .unwrap();
     let n = NetRef { net: &bpnet, ..n };
-    match register_with(&cloud, &cloud, &opts(Method::Prnet), Some(n), &mut || 0.0) {
-        Err(RegisterError::MethodUnavailable { method, reason }) => {
-            assert_eq!(method, Method::Prnet);
-            assert!(reason.contains("PRNet head"), "{reason}");
-        }
-        other => panic!("{other:?}"),
-    }
+    assert_refused(&cloud, Method::Prnet, n, "PRNet head");
 }
 
 #[cfg(feature = "net")]
@@ -664,25 +664,13 @@ fn idam_runs_idam_weights_and_the_other_methods_refuse_them() {
         );
     }
     for method in [Method::Bpnet, Method::Dcp, Method::Prnet] {
-        match register_with(&cloud, &cloud, &opts(method), Some(n), &mut || 0.0) {
-            Err(RegisterError::MethodUnavailable { method: m, reason }) => {
-                assert_eq!(m, method);
-                assert!(reason.contains("--method idam"), "{reason}");
-            }
-            other => panic!("{method}: {other:?}"),
-        }
+        assert_refused(&cloud, method, n, "--method idam");
     }
     let bpnet = crate::net::test_support::tiny_config()
         .init(&device)
         .unwrap();
     let n = NetRef { net: &bpnet, ..n };
-    match register_with(&cloud, &cloud, &opts(Method::IdamM), Some(n), &mut || 0.0) {
-        Err(RegisterError::MethodUnavailable { method, reason }) => {
-            assert_eq!(method, Method::IdamM);
-            assert!(reason.contains("no IDAM head"), "{reason}");
-        }
-        other => panic!("{other:?}"),
-    }
+    assert_refused(&cloud, Method::IdamM, n, "no IDAM head");
 }
 
 #[cfg(feature = "net")]

@@ -174,19 +174,8 @@ impl Job {
         let t0 = now_ms();
         let net = self.engine.require_net()?;
         pipeline::check_network(self.opts.method, &net).map_err(register_error)?;
-        let pair = self.network_pair()?;
-        let p = net
-            .predict_async(
-                &pair.source.points,
-                &pair.target.points,
-                &self.engine.device,
-            )
-            .await
-            .map_err(super::error::net_error)?;
-        self.finish_network(&p)?;
-        let draws = self.prepared.as_ref().map_or(0, |p| p.net_draws.len());
-        for d in 0..draws {
-            let pair = &self.prepared.as_ref().ok_or_else(order)?.net_draws[d];
+        for d in 0..self.draws() {
+            let pair = self.draw_pair(d)?;
             let p = net
                 .predict_async(
                     &pair.source.points,
@@ -195,7 +184,7 @@ impl Job {
                 )
                 .await
                 .map_err(super::error::net_error)?;
-            self.add_draw(d, &p)?;
+            self.take_prediction(d, &p)?;
         }
         self.account(stage, now_ms() - t0);
         Ok(())
@@ -248,18 +237,8 @@ impl Job {
     fn run_network_cpu(&mut self) -> WebResult<()> {
         let net = self.engine.require_net()?;
         pipeline::check_network(self.opts.method, &net).map_err(register_error)?;
-        let pair = self.network_pair()?;
-        let p = net
-            .predict(
-                &pair.source.points,
-                &pair.target.points,
-                &self.engine.device,
-            )
-            .map_err(super::error::net_error)?;
-        self.finish_network(&p)?;
-        let draws = self.prepared.as_ref().map_or(0, |p| p.net_draws.len());
-        for d in 0..draws {
-            let pair = &self.prepared.as_ref().ok_or_else(order)?.net_draws[d];
+        for d in 0..self.draws() {
+            let pair = self.draw_pair(d)?;
             let p = net
                 .predict(
                     &pair.source.points,
@@ -267,17 +246,39 @@ impl Job {
                     &self.engine.device,
                 )
                 .map_err(super::error::net_error)?;
-            self.add_draw(d, &p)?;
+            self.take_prediction(d, &p)?;
         }
         Ok(())
     }
 
-    /// Draw `d + 1`'s prediction as further hypotheses ([`pipeline::add_draw`]).
+    /// Draws of the network input: the first and [`Prepared::net_draws`].
     #[cfg(feature = "net")]
-    fn add_draw(&mut self, d: usize, p: &crate::net::Prediction) -> WebResult<()> {
+    fn draws(&self) -> usize {
+        1 + self.prepared.as_ref().map_or(0, |p| p.net_draws.len())
+    }
+
+    /// The network input of draw `d` (0: [`Job::network_pair`]).
+    #[cfg(feature = "net")]
+    fn draw_pair(&self, d: usize) -> WebResult<&crate::prep::PreparedPair> {
+        match d.checked_sub(1) {
+            None => self.network_pair(),
+            Some(i) => {
+                let p = self.prepared.as_ref().ok_or_else(order)?;
+                p.net_draws.get(i).ok_or_else(order)
+            }
+        }
+    }
+
+    /// Draw `d`'s prediction: the coarse result (draw 0, [`Job::finish_network`]), then
+    /// further hypotheses ([`pipeline::add_draw`]).
+    #[cfg(feature = "net")]
+    fn take_prediction(&mut self, d: usize, p: &crate::net::Prediction) -> WebResult<()> {
+        let Some(i) = d.checked_sub(1) else {
+            return self.finish_network(p);
+        };
         let prepared = self.prepared.as_ref().ok_or_else(order)?;
         let coarse = self.coarse.as_mut().ok_or_else(order)?;
-        let pair = prepared.net_draws.get(d).ok_or_else(order)?;
+        let pair = prepared.net_draws.get(i).ok_or_else(order)?;
         pipeline::add_draw(coarse, pair, p);
         Ok(())
     }

@@ -2,6 +2,7 @@ use burn::tensor::{Device, Tensor, TensorData};
 use glam::{Mat3, Quat, Vec3};
 
 use super::*;
+use crate::net::prnet::identity;
 use crate::net::test_support::{tiny_idam, wavy_cloud as cloud};
 use crate::net::{Bpnet, BpnetConfig, ConfigError, EdgeFeatures, NetInput};
 
@@ -56,7 +57,8 @@ fn the_training_selection_pairs_half_true_matches_with_their_nearest_targets() {
     let far: Vec<Vec3> = source.iter().map(|&p| p * 4.0).collect();
     let source: Vec<Vec3> = source[..40].iter().chain(&far[40..]).copied().collect();
     let target: Vec<Vec3> = source[..40].iter().map(|&p| r * p + t).collect();
-    let (src, tgt, pos) = training_selection(&source, &target, (r, t), 0.05, 10, 7);
+    let truth = crate::transform::RigidTransform::new(r, t);
+    let (src, tgt, pos) = training_selection(&source, &target, &truth, 0.05, 10, 7);
     assert_eq!((src.len(), tgt.len(), pos.len()), (10, 10, 10));
     for i in 0..10 {
         let (s, j) = (src[i] as usize, tgt[i] as usize);
@@ -73,17 +75,17 @@ fn the_training_selection_pairs_half_true_matches_with_their_nearest_targets() {
     assert_eq!(unique.len(), 10, "sampled without replacement");
     // A function of the seed.
     assert_eq!(
-        training_selection(&source, &target, (r, t), 0.05, 10, 7).0,
+        training_selection(&source, &target, &truth, 0.05, 10, 7).0,
         src
     );
     assert_ne!(
-        training_selection(&source, &target, (r, t), 0.05, 10, 8).0,
+        training_selection(&source, &target, &truth, 0.05, 10, 8).0,
         src
     );
     // Too few positives: the rest are negatives (and the other way round).
-    let (_, _, pos) = training_selection(&source, &target, (r, t), 0.05, 30, 1);
+    let (_, _, pos) = training_selection(&source, &target, &truth, 0.05, 30, 1);
     assert_eq!(pos.iter().filter(|&&p| p == 1.0).count(), 15);
-    let (_, _, pos) = training_selection(&source[..42], &target, (r, t), 0.05, 10, 1);
+    let (_, _, pos) = training_selection(&source[..42], &target, &truth, 0.05, 10, 1);
     assert_eq!(pos.iter().filter(|&&p| p == 1.0).count(), 8);
 }
 
