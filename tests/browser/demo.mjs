@@ -54,6 +54,8 @@ try {
     await page.waitForFunction((src) => new RegExp(src).test(document.querySelector('[data-testid="status"]').textContent), re.source, { timeout, polling: 100 });
     return status();
   };
+  // A job's end: "<method>: done", "error" or "cancelled" — never a "running …" progress line.
+  const ended = /^(?!running |fine-tuning)(.*: done|error|cancelled)$/;
   /** Runs the selected method; returns the status, the page's own run time and frame count. */
   const run = async (method) => {
     await page.selectOption('[data-testid="method"]', method);
@@ -65,7 +67,7 @@ try {
       requestAnimationFrame(tick);
     });
     await page.click('[data-testid="run"]');
-    const s = await waitStatus(/(done|error|cancelled)$/);
+    const s = await waitStatus(ended);
     const [ms, frames] = await page.evaluate(() => { window.__counting = false; return [window.__lastRunMs, window.__frames]; });
     return { status: s, ms, frames, error: await text("error-message") };
   };
@@ -140,7 +142,7 @@ try {
     document.querySelector('[data-testid="run"]').click();
     document.querySelector('[data-testid="cancel"]').click();
   });
-  const c = await waitStatus(/(done|error|cancelled)$/);
+  const c = await waitStatus(ended);
   check(c === "cancelled", `cancel stops the run (${c})`);
   const again = await run("bpnet+icp");
   check(again.status.endsWith("done"), `a run after the cancel works: ${again.status}`);
@@ -155,7 +157,7 @@ try {
   await page.fill("#ft-iters", "2");
   await page.selectOption('[data-testid="method"]', "bpnet+icp");
   await page.click("#finetune");
-  const ft = await waitStatus(/(done|error|cancelled)$/);
+  const ft = await waitStatus(ended);
   check(ft.endsWith("done"), `fine-tune 2 iterations, then register: ${ft} ${await text("error-message")}`);
 
   const foreign = requests.filter((u) => !u.startsWith(`http://127.0.0.1:${port}/`) && !u.startsWith("blob:") && !u.startsWith("data:"));

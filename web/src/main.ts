@@ -266,7 +266,9 @@ async function register(kind: "run" | "refine", signal: AbortSignal) {
   setStatus(`running ${value}`);
   const onProgress = (e: { stage: string; step: number; steps: number }) => {
     progress.value = e.step / Math.max(e.steps, 1);
-    setStatus(`running ${value}: ${e.stage}`);
+    // The last event's stage is "done" while the result is still to be shown: the status
+    // says "done" only once the job has ended.
+    setStatus(`running ${value}: ${e.stage === "done" ? "finishing" : e.stage}`);
   };
   const t0 = performance.now();
   let r;
