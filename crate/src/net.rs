@@ -15,6 +15,7 @@ pub mod bench;
 pub mod bpnet;
 pub mod config;
 pub mod dgcnn;
+pub mod host;
 pub mod idam;
 pub mod invariant;
 pub mod loss;

@@ -9,6 +9,7 @@ use burn::tensor::{Device, Int, Tensor, TensorData};
 use glam::Vec3;
 
 use super::config::EdgeFeatures;
+use super::host::{self, Matrix};
 use super::invariant::{CHANNELS as INVARIANT_CHANNELS, invariant_edge_features};
 use super::norm::{BatchNorm, NormConfig};
 use crate::knn::KdIndex;
@@ -160,10 +161,19 @@ impl Dgcnn {
         graph: Tensor<3, Int>,
         edges: Option<Tensor<4>>,
     ) -> Tensor<3> {
-        let mut x = match edges {
+        let x = match edges {
             Some(e) => e,
             None => edge_features(points, graph),
         };
+        if host::on_host(&x.device()) {
+            self.forward_on_host(x)
+        } else {
+            self.forward_tensors(x)
+        }
+    }
+
+    /// The layers on the edge features `[B, N, k, C]` as tensor operations (training, WebGPU).
+    fn forward_tensors(&self, mut x: Tensor<4>) -> Tensor<3> {
         let mut maxima = Vec::with_capacity(self.convs.len());
         for (conv, norm) in self.convs.iter().zip(&self.norms) {
             x = relu(norm.forward(conv.forward(x)));
@@ -171,6 +181,58 @@ impl Dgcnn {
         }
         let concat = Tensor::cat(maxima, 2);
         relu(self.norm5.forward(self.conv5.forward(concat)))
+    }
+
+    /// The same on the host ([`host`]): per edge convolution one matrix product into a
+    /// reused buffer, the batch norm in place, then ReLU and the maximum over the `k`
+    /// neighbours in one pass.
+    fn forward_on_host(&self, x: Tensor<4>) -> Tensor<3> {
+        let device = x.device();
+        let [b, n, k, c0] = x.dims();
+        let (points, rows) = (b * n, b * n * k);
+        let widths: Vec<usize> = self.convs.iter().map(|c| c.weight.dims()[1]).collect();
+        let widest = widths.iter().copied().fold(c0, usize::max);
+        let total: usize = widths.iter().sum();
+        let mut input = host::values(x);
+        input.resize(rows * widest, 0.0);
+        let mut output = vec![0.0f32; rows * widest];
+        let mut concat = vec![0.0f32; points * total];
+        let (mut c_in, mut offset) = (c0, 0);
+        for ((conv, norm), &c_out) in self.convs.iter().zip(&self.norms).zip(&widths) {
+            let w = host::values(conv.weight.val()); // [c_in, c_out]
+            let y = &mut output[..rows * c_out];
+            let x = Matrix::dense(&input[..rows * c_in], rows, c_in);
+            host::matmul(x, Matrix::dense(&w, c_in, c_out), false, y, c_out);
+            norm.forward_on_host(y);
+            for (edges, out) in y
+                .chunks_exact_mut(k * c_out)
+                .zip(concat.chunks_exact_mut(total))
+            {
+                let best = &mut out[offset..offset + c_out];
+                best.fill(0.0); // ReLU's floor: max_k relu(a) = max(0, max_k a)
+                for edge in edges.chunks_exact_mut(c_out) {
+                    for (v, m) in edge.iter_mut().zip(best.iter_mut()) {
+                        *v = v.max(0.0);
+                        *m = m.max(*v);
+                    }
+                }
+            }
+            std::mem::swap(&mut input, &mut output);
+            (c_in, offset) = (c_out, offset + c_out);
+        }
+        let w5 = host::values(self.conv5.weight.val());
+        let d = w5.len() / total.max(1);
+        let mut z = vec![0.0f32; points * d];
+        host::matmul(
+            Matrix::dense(&concat, points, total),
+            Matrix::dense(&w5, total, d),
+            false,
+            &mut z,
+            d,
+        );
+        self.norm5.forward_on_host(&mut z);
+        z.iter_mut().for_each(|v| *v = v.max(0.0));
+        Tensor::from_data(TensorData::new(z, [b, n, d]), &device)
     }
 }
 
@@ -217,6 +279,40 @@ mod tests {
         let points = Tensor::<3>::random([2, 10, 3], burn::tensor::Distribution::Default, &device);
         let graph = knn_graph(points.clone(), 4);
         assert_eq!(net.forward(points, graph, None).dims(), [2, 10, 16]);
+    }
+
+    #[test]
+    fn the_host_layers_equal_the_tensor_layers() {
+        let device = Device::flex();
+        device.seed(11);
+        for mode in [crate::net::BnMode::Current, crate::net::BnMode::Running] {
+            let config = BpnetConfig {
+                k: 5,
+                edge_channels: [8, 8, 16, 8],
+                emb_dims: 24,
+                ..BpnetConfig::small()
+            };
+            let mut dgcnn = config.dgcnn();
+            dgcnn.norm.mode = mode;
+            let net = dgcnn.init(&device);
+            let points =
+                Tensor::<3>::random([2, 30, 3], burn::tensor::Distribution::Default, &device);
+            let graph = knn_graph(points.clone(), 5);
+            let x = edge_features(points, graph);
+            let host: Vec<f32> = net
+                .forward_on_host(x.clone())
+                .into_data()
+                .try_to_vec()
+                .unwrap();
+            let tensors: Vec<f32> = net.forward_tensors(x).into_data().try_to_vec().unwrap();
+            let worst = host
+                .iter()
+                .zip(&tensors)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0f32, f32::max);
+            assert!(worst < 1e-4, "{mode:?}: max |Δ| {worst}");
+            assert!(host.iter().any(|v| *v > 0.0));
+        }
     }
 
     #[test]

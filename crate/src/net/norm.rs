@@ -14,6 +14,7 @@ use burn::module::{Module, Param, RunningState};
 use burn::tensor::{Device, Tensor};
 
 use super::config::BnMode;
+use super::host;
 
 /// A batch norm's switch and constants ([`super::BpnetConfig::norm`]).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -110,6 +111,39 @@ impl BatchNorm {
         out.reshape(shape)
     }
 
+    /// [`BatchNorm::forward`] at inference on the host ([`super::host`]): `values` `rows × C`
+    /// row-major, normalised in place — by the running averages ([`BnMode::Running`]) or by
+    /// the values' own mean and biased variance (two passes, summed in f32 blocks of
+    /// [`STAT_BLOCK`] rows carried in f64).
+    pub fn forward_on_host(&self, values: &mut [f32]) {
+        let c = self.gamma.val().dims()[0];
+        if c == 0 {
+            return;
+        }
+        let (mean, var) = if self.use_running {
+            (
+                host::values(self.running_mean.value_sync()),
+                host::values(self.running_var.value_sync()),
+            )
+        } else {
+            let mean = column_means(values, c, None);
+            let var = column_means(values, c, Some(&mean));
+            (mean, var)
+        };
+        let gamma = host::values(self.gamma.val());
+        let beta = host::values(self.beta.val());
+        let scale: Vec<f32> = gamma
+            .iter()
+            .zip(&var)
+            .map(|(g, v)| g / (v + self.epsilon as f32).sqrt())
+            .collect();
+        for row in values.chunks_exact_mut(c) {
+            for (((x, m), s), b) in row.iter_mut().zip(&mean).zip(&scale).zip(&beta) {
+                *x = (*x - m) * s + b;
+            }
+        }
+    }
+
     /// PyTorch's update: the running variance takes the unbiased batch variance.
     fn update_running(&self, mean: &Tensor<2>, var: &Tensor<2>, rows: usize) {
         let device = mean.device();
@@ -128,6 +162,38 @@ impl BatchNorm {
         self.running_var
             .update((old_var.mul_scalar(1.0 - m) + var.mul_scalar(m)).detach());
     }
+}
+
+/// Rows summed in f32 before the running total takes them in f64.
+const STAT_BLOCK: usize = 64;
+
+/// Per-column means of `values` (`rows × c`, row-major), or with `centre` the means of the
+/// squared deviations from it (the biased variance).
+fn column_means(values: &[f32], c: usize, centre: Option<&[f32]>) -> Vec<f32> {
+    let rows = values.len() / c;
+    let mut total = vec![0.0f64; c];
+    let mut block = vec![0.0f32; c];
+    for chunk in values.chunks(STAT_BLOCK * c) {
+        block.fill(0.0);
+        for row in chunk.chunks_exact(c) {
+            match centre {
+                None => block.iter_mut().zip(row).for_each(|(b, x)| *b += x),
+                Some(m) => block
+                    .iter_mut()
+                    .zip(row)
+                    .zip(m)
+                    .for_each(|((b, x), m)| *b += (x - m) * (x - m)),
+            }
+        }
+        total
+            .iter_mut()
+            .zip(&block)
+            .for_each(|(t, b)| *t += *b as f64);
+    }
+    total
+        .iter()
+        .map(|t| (t / rows.max(1) as f64) as f32)
+        .collect()
 }
 
 #[cfg(test)]
@@ -196,5 +262,32 @@ mod tests {
             .try_to_vec()
             .unwrap();
         assert!(mean.iter().all(|m| *m > 4.0), "{mean:?}");
+    }
+
+    #[test]
+    fn the_host_version_equals_the_tensor_version_in_both_modes() {
+        let device = Device::flex();
+        // Large offsets and many rows: the statistics' summation has to hold.
+        let rows = 5000;
+        let data: Vec<f32> = (0..rows * 3)
+            .map(|i| ((i * 7919) % 1009) as f32 * 0.01 + 50.0 * (i % 3) as f32)
+            .collect();
+        for mode in [BnMode::Current, BnMode::Running] {
+            let mut bn = BatchNorm::new(3, mode, 1e-5, 0.1, &device);
+            bn.gamma = Param::from_tensor(Tensor::from_data([0.5f32, -2.0, 1.5], &device));
+            bn.beta = Param::from_tensor(Tensor::from_data([0.1f32, 0.0, -3.0], &device));
+            bn.running_mean = RunningState::new(Tensor::from_data([1.0f32, 50.0, 90.0], &device));
+            bn.running_var = RunningState::new(Tensor::from_data([4.0f32, 9.0, 2.0], &device));
+            let x = Tensor::<2>::from_data(TensorData::new(data.clone(), [rows, 3]), &device);
+            let want: Vec<f32> = bn.forward(x).into_data().try_to_vec().unwrap();
+            let mut got = data.clone();
+            bn.forward_on_host(&mut got);
+            let worst = got
+                .iter()
+                .zip(&want)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0f32, f32::max);
+            assert!(worst < 1e-4, "{mode:?}: max |Δ| {worst}");
+        }
     }
 }

@@ -181,32 +181,26 @@ pub fn log_sinkhorn_host(scores: &[f32], n: usize, m: usize, config: &SinkhornCo
         log_iteration(&mut f, &mut g);
         let a: Vec<f32> = log_a.iter().map(|x| x.exp()).collect();
         let b: Vec<f32> = log_b.iter().map(|x| x.exp()).collect();
-        let kernel = |f: &[f32], g: &[f32], k: &mut Vec<f32>| {
-            k.clear();
-            for i in 0..rows {
-                let row = &s[i * cols..(i + 1) * cols];
-                k.extend(
-                    row.iter()
-                        .zip(g)
-                        .map(|(&x, &gj)| vector::exp(x + f[i] + gj)),
-                );
+        // K = exp(S + f ⊕ g), rewritten in place at every absorption.
+        let kernel = |f: &[f32], g: &[f32], k: &mut [f32]| {
+            for ((kr, row), &fi) in k.chunks_exact_mut(cols).zip(s.chunks_exact(cols)).zip(f) {
+                for ((o, &x), &gj) in kr.iter_mut().zip(row).zip(g) {
+                    *o = vector::exp(x + fi + gj);
+                }
             }
         };
-        let mut k = Vec::with_capacity(rows * cols);
+        let mut k = vec![0.0f32; rows * cols];
         kernel(&f, &g, &mut k);
         let mut u = vec![1.0f32; rows];
         let mut v = vec![1.0f32; cols];
         let mut pending = 0;
         for it in 1..config.iterations {
-            for i in 0..rows {
-                u[i] = a[i] / vector::dot(&k[i * cols..(i + 1) * cols], &v).max(TINY);
-            }
+            // u = a / (K v) and the column sums Kᵀ u in one pass over K (each row is used
+            // while it is in cache: the map is larger than the L2 cache at 1024 / 768).
             col_sum.fill(0.0);
-            for i in 0..rows {
-                let ui = u[i];
-                for (c, &x) in col_sum.iter_mut().zip(&k[i * cols..(i + 1) * cols]) {
-                    *c += x * ui;
-                }
+            for ((kr, ui), &ai) in k.chunks_exact(cols).zip(u.iter_mut()).zip(&a) {
+                *ui = ai / vector::dot(kr, &v).max(TINY);
+                vector::axpy(*ui, kr, &mut col_sum);
             }
             for j in 0..cols {
                 v[j] = b[j] / col_sum[j].max(TINY);

@@ -8,7 +8,9 @@ use burn::nn::{Linear, LinearConfig};
 use burn::tensor::activation::relu;
 use burn::tensor::module::attention;
 use burn::tensor::ops::AttentionModuleOptions;
-use burn::tensor::{Device, Tensor};
+use burn::tensor::{Device, Tensor, TensorData};
+
+use super::host::{self, Matrix};
 
 /// DCP's LayerNorm: `a · (x − mean) / (std + eps) + b` over the last dimension, with the
 /// unbiased standard deviation (PyTorch `x.std(-1)`), eps = 1e-6.
@@ -70,18 +72,53 @@ impl MultiHeadAttention {
 
     /// `query` `[B, Lq, d]` attends to `memory` `[B, Lk, d]` → `[B, Lq, d]`.
     pub fn forward(&self, query: Tensor<3>, memory: Tensor<3>) -> Tensor<3> {
-        let [b, lq, d] = query.dims();
-        let lk = memory.dims()[1];
+        let q = self.query.forward(query);
+        let k = self.key.forward(memory.clone());
+        let v = self.value.forward(memory);
+        let attended = if host::on_host(&q.device()) {
+            self.attend_on_host(q, k, v)
+        } else {
+            self.attend(q, k, v)
+        };
+        self.output.forward(attended)
+    }
+
+    /// `softmax(q kᵀ / √dk) v` per head by burn's fused kernel (flash attention on the CPU
+    /// device; a differentiable decomposition under autodiff): `[B, L, d]` each.
+    fn attend(&self, q: Tensor<3>, k: Tensor<3>, v: Tensor<3>) -> Tensor<3> {
+        let [b, lq, d] = q.dims();
+        let lk = k.dims()[1];
         let (h, dk) = (self.heads, d / self.heads);
         let split = |x: Tensor<3>, l: usize| x.reshape([b, l, h, dk]).swap_dims(1, 2);
-        let q = split(self.query.forward(query), lq);
-        let k = split(self.key.forward(memory.clone()), lk);
-        let v = split(self.value.forward(memory), lk);
-        // softmax(q kᵀ / √dk) v: burn's fused kernel (flash attention on the CPU device; a
-        // differentiable decomposition under autodiff).
-        let attended = attention(q, k, v, None, None, AttentionModuleOptions::default()); // [B, h, Lq, dk]
-        self.output
-            .forward(attended.swap_dims(1, 2).reshape([b, lq, d]))
+        let attended = attention(
+            split(q, lq),
+            split(k, lk),
+            split(v, lk),
+            None,
+            None,
+            AttentionModuleOptions::default(),
+        ); // [B, h, Lq, dk]
+        attended.swap_dims(1, 2).reshape([b, lq, d])
+    }
+
+    /// The same on the host ([`host::attention`]), each head a column block of `[L, d]`.
+    fn attend_on_host(&self, q: Tensor<3>, k: Tensor<3>, v: Tensor<3>) -> Tensor<3> {
+        let device = q.device();
+        let [b, lq, d] = q.dims();
+        let lk = k.dims()[1];
+        let (h, dk) = (self.heads, d / self.heads);
+        let (q, k, v) = (host::values(q), host::values(k), host::values(v));
+        let mut out = vec![0.0f32; b * lq * d];
+        let scale = 1.0 / (dk as f32).sqrt();
+        for bi in 0..b {
+            for head in 0..h {
+                let at = |x, l| Matrix::block(x, bi * l * d + head * dk, l, dk, d);
+                let (qm, km, vm) = (at(&q, lq), at(&k, lk), at(&v, lk));
+                let o = &mut out[bi * lq * d + head * dk..];
+                host::attention(qm, km, vm, scale, o, d);
+            }
+        }
+        Tensor::from_data(TensorData::new(out, [b, lq, d]), &device)
     }
 }
 
@@ -205,7 +242,6 @@ impl Transformer {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use burn::tensor::TensorData;
 
     #[test]
     fn layer_norm_uses_the_unbiased_std_plus_eps() {
@@ -235,6 +271,40 @@ mod tests {
         let b: Vec<f32> = mha.forward(q, reversed).into_data().try_to_vec().unwrap();
         for (x, y) in a.iter().zip(&b) {
             assert!((x - y).abs() < 1e-5);
+        }
+    }
+
+    #[test]
+    fn host_attention_equals_burns_fused_kernel() {
+        let device = Device::flex();
+        device.seed(5);
+        for heads in [1, 4] {
+            let mha = MultiHeadAttention::new(16, heads, &device);
+            let random =
+                |l| Tensor::<3>::random([2, l, 16], burn::tensor::Distribution::Default, &device);
+            let (q, m) = (random(70), random(45));
+            let host: Vec<f32> = mha
+                .forward(q.clone(), m.clone())
+                .into_data()
+                .try_to_vec()
+                .unwrap();
+            let (qp, kp, vp) = (
+                mha.query.forward(q),
+                mha.key.forward(m.clone()),
+                mha.value.forward(m),
+            );
+            let fused: Vec<f32> = mha
+                .output
+                .forward(mha.attend(qp, kp, vp))
+                .into_data()
+                .try_to_vec()
+                .unwrap();
+            let worst = host
+                .iter()
+                .zip(&fused)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0f32, f32::max);
+            assert!(worst < 1e-5, "{heads} heads: max |Δ| {worst}");
         }
     }
 }

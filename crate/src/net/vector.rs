@@ -103,6 +103,21 @@ pub fn dot(a: &[f32], b: &[f32]) -> f32 {
     acc.iter().sum::<f32>() + tail
 }
 
+/// `xs[i] *= a`.
+pub fn scale(xs: &mut [f32], a: f32) {
+    for x in xs {
+        *x *= a;
+    }
+}
+
+/// `ys[i] += a · xs[i]`.
+pub fn axpy(a: f32, xs: &[f32], ys: &mut [f32]) {
+    assert_eq!(xs.len(), ys.len());
+    for (y, &x) in ys.iter_mut().zip(xs) {
+        *y += a * x;
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -153,6 +168,13 @@ mod tests {
                 a.iter().zip(&b).map(|(x, y)| x * y).sum::<f32>()
             );
             assert_eq!(max(&a), a.iter().fold(f32::NEG_INFINITY, |m, &x| m.max(x)));
+            let mut y = b.clone();
+            axpy(0.5, &a, &mut y);
+            assert!(
+                y.iter()
+                    .zip(a.iter().zip(&b))
+                    .all(|(y, (a, b))| *y == b + 0.5 * a)
+            );
         }
         assert_eq!(max(&[f32::NAN, 1.0, -2.0]), 1.0);
     }
