@@ -212,8 +212,9 @@ impl Dgcnn {
                 best.fill(0.0); // ReLU's floor: max_k relu(a) = max(0, max_k a)
                 for edge in edges.chunks_exact_mut(c_out) {
                     for (v, m) in edge.iter_mut().zip(best.iter_mut()) {
-                        *v = v.max(0.0);
-                        *m = m.max(*v);
+                        // Comparisons, not `f32::max`: that is a libm call in wasm.
+                        *v = if *v > 0.0 { *v } else { 0.0 };
+                        *m = if *v > *m { *v } else { *m };
                     }
                 }
             }
@@ -231,7 +232,8 @@ impl Dgcnn {
             d,
         );
         self.norm5.forward_on_host(&mut z);
-        z.iter_mut().for_each(|v| *v = v.max(0.0));
+        z.iter_mut()
+            .for_each(|v| *v = if *v > 0.0 { *v } else { 0.0 });
         Tensor::from_data(TensorData::new(z, [b, n, d]), &device)
     }
 }
