@@ -98,6 +98,7 @@ pub fn icp_with_index(
     let mut rotation = init.rotation.as_dmat3();
     let mut translation = init.translation.as_dvec3();
     let mut pairs = Correspondences::with_capacity(source.len());
+    let mut hints = Hints(vec![Hints::NONE; source.len()]);
     let mut stats = correspond(
         source,
         target,
@@ -106,6 +107,7 @@ pub fn icp_with_index(
         translation,
         d,
         &mut pairs,
+        &mut hints,
     );
     let (mut iterations, mut converged) = (0, false);
     while iterations < opts.max_iterations {
@@ -125,6 +127,7 @@ pub fn icp_with_index(
             translation,
             d,
             &mut pairs,
+            &mut hints,
         );
         let d_fit = (next.fitness - stats.fitness).abs();
         let d_rmse = (next.inlier_rmse - stats.inlier_rmse).abs();
@@ -154,12 +157,22 @@ struct Nearest<'a> {
 }
 
 impl Nearest<'_> {
-    fn query(&self, p: Vec3) -> Option<crate::knn::Neighbour> {
+    /// `known`: a target point's index and squared distance to `p` that bound the search
+    /// (the grid's answer is the same with or without it).
+    fn query(&self, p: Vec3, known: Option<(usize, f32)>) -> Option<crate::knn::Neighbour> {
         match self.grid {
-            Some(g) => g.nearest_within(p),
+            Some(g) => g.nearest_within_from(p, known),
             None => self.tree.nearest(p),
         }
     }
+}
+
+/// Each source point's nearest target point of the previous correspondence pass (`NONE`
+/// where it had none within the distance): the next pass starts its search from there.
+struct Hints(Vec<u32>);
+
+impl Hints {
+    const NONE: u32 = u32::MAX;
 }
 
 /// Refills `pairs` with the correspondences of the transform `(r, t)` and returns its
@@ -172,19 +185,26 @@ fn correspond(
     t: DVec3,
     max_distance: f32,
     pairs: &mut Correspondences,
+    hints: &mut Hints,
 ) -> InlierStats {
     pairs.clear();
     let (r32, t32) = (r.as_mat3(), t.as_vec3());
     let max_sq = max_distance * max_distance;
     let mut sum_sq = 0f64;
-    for &p in &source.points {
+    for (&p, hint) in source.points.iter().zip(hints.0.iter_mut()) {
         let moved: Vec3 = r32 * p + t32;
-        if let Some(n) = index.query(moved)
+        let known = target
+            .points
+            .get(*hint as usize)
+            .map(|q| (*hint as usize, (*q - moved).length_squared()));
+        *hint = Hints::NONE;
+        if let Some(n) = index.query(moved, known)
             && n.distance_sq <= max_sq
             && let Some(&q) = target.points.get(n.index)
         {
             sum_sq += n.distance_sq as f64;
             pairs.push(moved, q, n.index);
+            *hint = n.index as u32;
         }
     }
     let inliers = pairs.len();

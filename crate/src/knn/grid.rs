@@ -5,7 +5,11 @@
 //! of a query lies in the 3 × 3 × 3 cells around the query's cell, so scanning those cells
 //! answers exactly what the k-d tree answers (the nearest point, kept when within `r`), with
 //! no tree descent: the points are sorted by cell (a counting sort), each cell is a range of
-//! that array, and a query outside the grid's box returns at once. small_gicp and KISS-ICP
+//! that array, and a query outside the grid's box returns at once; a caller can seed the search
+//! with a point known to be near ([`RadiusGrid::nearest_within_from`]: ICP's previous neighbour),
+//! which prunes rows of cells from the start. (Cells of edge r / 2, scanning up to 5 × 5 × 5
+//! of them, were tried: 1.7× slower on the LM-O ICP case — a quarter of the model's points
+//! have no neighbour within r and pay for every row.) small_gicp and KISS-ICP
 //! use voxel maps for the same reason (theirs are approximate; this one is exact).
 //!
 //! The grid is dense over the points' bounding box, so it is only built when that box holds
@@ -139,6 +143,19 @@ impl RadiusGrid {
     /// The nearest point to `query` within the grid's radius (inclusive), with its index in
     /// the slice the grid was built from; among equally near points the lowest index.
     pub fn nearest_within(&self, query: Vec3) -> Option<Neighbour> {
+        self.nearest_within_from(query, None)
+    }
+
+    /// [`RadiusGrid::nearest_within`] given a point already known to be that near:
+    /// `known` = (its index, its squared distance to `query`, computed as
+    /// `(p − query).length_squared()`). The answer is the same — the known point only bounds
+    /// the search from the start, so fewer cells are scanned. ICP passes each source point's
+    /// neighbour of the previous iteration, which has barely moved.
+    pub fn nearest_within_from(
+        &self,
+        query: Vec3,
+        known: Option<(usize, f32)>,
+    ) -> Option<Neighbour> {
         if !query.is_finite() {
             return None;
         }
@@ -165,7 +182,11 @@ impl RadiusGrid {
         // (the radius is inclusive); afterwards equal distances go to the lower index. The
         // query's own row first, then only the rows and cells that can still hold a point no
         // farther than the best so far.
-        let (mut best_sq, mut best_i) = (self.radius * self.radius, u32::MAX);
+        let r_sq = self.radius * self.radius;
+        let (mut best_sq, mut best_i) = match known {
+            Some((i, d)) if d <= r_sq && i < self.points.len() => (d, i as u32),
+            _ => (r_sq, u32::MAX),
+        };
         for kz in [1, 0, 2] {
             let Some((z, gz)) = slabs[2][kz] else {
                 continue;

@@ -69,3 +69,27 @@ fn refuses_what_it_cannot_grid() {
     let one = RadiusGrid::build(&[Vec3::ONE], 0.1).unwrap();
     assert_eq!(one.nearest_within(Vec3::ONE).map(|n| n.index), Some(0));
 }
+
+#[test]
+fn a_known_near_point_changes_nothing_but_the_work() {
+    let points = cloud(3_000, 4, 1.0);
+    for radius in [0.05, 0.3] {
+        let grid = RadiusGrid::build(&points, radius).unwrap();
+        for (qi, q) in cloud(400, 5, 1.2).into_iter().enumerate() {
+            let want = grid.nearest_within(q);
+            // Any point within the radius as the seed — the answer itself, another one, or
+            // one beyond the radius (ignored).
+            for seed in [want.map(|n| n.index), Some(qi % points.len()), Some(7)] {
+                let Some(i) = seed else { continue };
+                let known = Some((i, (points[i] - q).length_squared()));
+                let got = grid.nearest_within_from(q, known);
+                assert_eq!(
+                    got.map(|n| n.index),
+                    want.map(|n| n.index),
+                    "r {radius} q {q} seed {i}"
+                );
+                assert_eq!(got.map(|n| n.distance_sq), want.map(|n| n.distance_sq));
+            }
+        }
+    }
+}
