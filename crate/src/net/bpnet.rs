@@ -245,6 +245,14 @@ impl Bpnet {
     /// # Shapes
     /// `input` as [`Bpnet::forward`] → `([B, N, d], [B, M, d])`.
     pub fn embeddings(&self, input: NetInput) -> (Tensor<3>, Tensor<3>) {
+        if let Some(c) = self.config().idam
+            && c.embedding == idam::IdamEmbedding::Fpfh
+        {
+            return (
+                idam::fpfh_embedding(input.source, c.fpfh_radius),
+                idam::fpfh_embedding(input.target, c.fpfh_radius),
+            );
+        }
         let gnn = self.idam.as_ref().and_then(|h| h.gnn.as_ref());
         match (gnn, &self.embed) {
             (Some(gnn), _) => (
@@ -255,7 +263,7 @@ impl Bpnet {
                 embed.forward(input.source, input.source_graph, input.source_edges),
                 embed.forward(input.target, input.target_graph, input.target_edges),
             ),
-            // `BpnetConfig::validate` gives every network DGCNN or IDAM's GNN.
+            // `BpnetConfig::validate` gives every other network DGCNN or IDAM's GNN.
             (None, None) => unreachable!("a network without an embedding"),
         }
     }

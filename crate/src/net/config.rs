@@ -206,7 +206,7 @@ pub enum ConfigError {
     )]
     Prnet,
     #[error(
-        "idam needs 1 to {max} iterations and GNN layers, a kept fraction in (0, 1], a positive hidden width, no PRNet head, and xyz edges for its GNN",
+        "idam needs 1 to {max} iterations and GNN layers, a kept fraction in (0, 1], a positive hidden width and FPFH radius, no PRNet head, xyz edges for its GNN, and emb_dims 33 for its FPFH embedding",
         max = super::idam::MAX_ITERATIONS
     )]
     Idam,
@@ -350,7 +350,20 @@ impl BpnetConfig {
         }
     }
 
-    /// Whether the network has the DGCNN embedding (all but IDAM(GNN)).
+    /// IDAM(FPFH): IDAM's head on FPFH features (33 values, computed on the host), otherwise
+    /// as [`BpnetConfig::idam_small`].
+    pub fn idam_fpfh_small() -> Self {
+        BpnetConfig {
+            emb_dims: crate::classical::fpfh::FPFH_DIM,
+            idam: Some(IdamConfig {
+                embedding: IdamEmbedding::Fpfh,
+                ..IdamConfig::default()
+            }),
+            ..Self::idam_small()
+        }
+    }
+
+    /// Whether the network has the DGCNN embedding (all but IDAM(GNN) and IDAM(FPFH)).
     pub fn has_dgcnn(&self) -> bool {
         self.idam
             .is_none_or(|c| c.embedding == IdamEmbedding::Dgcnn)
@@ -457,7 +470,7 @@ impl BpnetConfig {
         if self.edge_channels.contains(&0) || self.emb_dims == 0 || self.ff_dims == 0 {
             return Err(ConfigError::ZeroChannels);
         }
-        if self.heads == 0 || self.emb_dims % self.heads != 0 {
+        if self.has_transformer() && (self.heads == 0 || self.emb_dims % self.heads != 0) {
             return Err(ConfigError::Heads {
                 heads: self.heads,
                 emb_dims: self.emb_dims,
@@ -489,7 +502,9 @@ impl BpnetConfig {
         if let Some(c) = self.idam {
             let gnn_edges =
                 c.embedding == IdamEmbedding::Gnn && self.edge_features != EdgeFeatures::Xyz;
-            if !c.is_valid() || self.prnet.is_some() || gnn_edges {
+            let fpfh_width = c.embedding == IdamEmbedding::Fpfh
+                && self.emb_dims != crate::classical::fpfh::FPFH_DIM;
+            if !c.is_valid() || self.prnet.is_some() || gnn_edges || fpfh_width {
                 return Err(ConfigError::Idam);
             }
         }

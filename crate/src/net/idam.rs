@@ -53,6 +53,8 @@ pub enum IdamEmbedding {
     Gnn,
     /// The DGCNN of BPNet (with its edge features): "IDAM(DGCNN)", the embedding of IDAM-M.
     Dgcnn,
+    /// FPFH ([`fpfh_embedding`], 33 values, nothing learned): "IDAM(FPFH)".
+    Fpfh,
 }
 
 impl IdamEmbedding {
@@ -60,6 +62,7 @@ impl IdamEmbedding {
         match self {
             IdamEmbedding::Gnn => "gnn",
             IdamEmbedding::Dgcnn => "dgcnn",
+            IdamEmbedding::Fpfh => "fpfh",
         }
     }
 }
@@ -77,7 +80,24 @@ pub struct IdamConfig {
     pub iterations: usize,
     /// Width of the similarity and weight blocks (32).
     pub hidden: usize,
+    /// [`IdamEmbedding::Fpfh`]'s search radius in the network's (normalised) units.
+    #[serde(default = "default_fpfh_radius")]
+    pub fpfh_radius: f32,
 }
+
+fn default_fpfh_radius() -> f32 {
+    FPFH_RADIUS
+}
+
+/// FPFH's radius by default: about 4 point spacings of the recipe's 256-point sources on the
+/// normalised surface (0.15 apart), the "5 voxels" of Open3D's examples at this density.
+pub const FPFH_RADIUS: f32 = 0.6;
+/// Neighbours of the normals under the FPFH embedding, and FPFH's own most neighbours.
+const FPFH_NORMAL_K: usize = 16;
+const FPFH_MAX_NN: usize = 100;
+/// FPFH's three 11-bin histograms sum to 200 each (Open3D's convention); scaled, each sums
+/// to 1 (the net's inputs stay near the unit range).
+const FPFH_SCALE: f32 = 1.0 / 200.0;
 
 impl Default for IdamConfig {
     fn default() -> Self {
@@ -87,6 +107,7 @@ impl Default for IdamConfig {
             keep_fraction: 1.0 / 6.0,
             iterations: 3,
             hidden: 32,
+            fpfh_radius: FPFH_RADIUS,
         }
     }
 }
@@ -110,6 +131,8 @@ impl IdamConfig {
             && self.keep_fraction > 0.0
             && self.keep_fraction <= 1.0
             && self.hidden > 0
+            && self.fpfh_radius.is_finite()
+            && self.fpfh_radius > 0.0
     }
 
     /// Weight-matrix entries of the head for embedding width `d` (biases and norms on top),
@@ -124,7 +147,7 @@ impl IdamConfig {
             IdamEmbedding::Gnn => {
                 m(3, d) + 2 * m(d, d) + m(self.gnn_layers as u128 - 1, 3 * m(d, d))
             }
-            IdamEmbedding::Dgcnn => 0,
+            IdamEmbedding::Dgcnn | IdamEmbedding::Fpfh => 0,
         };
         significance
             .saturating_add(m(self.iterations as u128, per_iteration))
@@ -142,7 +165,7 @@ impl IdamConfig {
                 let rest = (2.0 * d * d) * k as f64 + d * d;
                 points * (first + (self.gnn_layers as f64 - 1.0) * rest)
             }
-            IdamEmbedding::Dgcnn => 0.0,
+            IdamEmbedding::Dgcnn | IdamEmbedding::Fpfh => 0.0,
         };
         let significance = points * (d * 64.0 + 64.0 * 32.0 + 32.0);
         let pairs = kk * kk * ((2.0 * d + 4.0) * h + 2.0 * h * h + h) + kk * (h * h + h);
@@ -229,6 +252,45 @@ impl Gnn {
         }
         x
     }
+}
+
+/// IDAM's FPFH embedding: per cloud of `points` `[B, N, 3]`, PCA normals from the
+/// [`FPFH_NORMAL_K`] nearest points oriented away from the cloud's centroid (the same rule
+/// for the model and the capture, so a rigid motion changes nothing), then FPFH
+/// ([`crate::classical::fpfh`]) within `radius` → `[B, N, 33]` scaled by [`FPFH_SCALE`], on
+/// the host (nothing here is learned). A cloud too small for normals gets zeros.
+pub fn fpfh_embedding(points: Tensor<3>, radius: f32) -> Tensor<3> {
+    let device = points.device();
+    let [b, n, _] = points.dims();
+    let flat = super::host::values(points.detach());
+    let dim = crate::classical::fpfh::FPFH_DIM;
+    let mut out = vec![0.0f32; b * n * dim];
+    for (cloud, dst) in flat
+        .chunks_exact(3 * n.max(1))
+        .zip(out.chunks_exact_mut(n * dim))
+    {
+        if let Some(f) = crate::cloud::unflatten(cloud).and_then(|c| cloud_fpfh(&c, radius)) {
+            for (o, v) in dst.iter_mut().zip(&f) {
+                *o = v * FPFH_SCALE;
+            }
+        }
+    }
+    Tensor::from_data(burn::tensor::TensorData::new(out, [b, n, dim]), &device)
+}
+
+/// FPFH of one cloud with outward normals; `None` where normals or FPFH cannot be computed.
+fn cloud_fpfh(points: &[Vec3], radius: f32) -> Option<Vec<f32>> {
+    let centroid = points.iter().copied().sum::<Vec3>() / points.len().max(1) as f32;
+    let cloud = crate::cloud::PointCloud::new(points.to_vec());
+    let k = FPFH_NORMAL_K.min(points.len());
+    let inward = crate::prep::normals::estimate_normals(&cloud, k, centroid).ok()?;
+    let outward = crate::cloud::PointCloud {
+        normals: inward.normals.map(|n| n.into_iter().map(|v| -v).collect()),
+        ..inward
+    };
+    crate::classical::fpfh::compute_fpfh(&outward, radius, FPFH_MAX_NN)
+        .ok()
+        .map(|f| f.data)
 }
 
 /// One iteration's similarity and weight networks.

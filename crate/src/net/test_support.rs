@@ -49,9 +49,16 @@ pub fn tiny_prnet() -> BpnetConfig {
 }
 
 /// [`tiny_config`] with IDAM's head on its GNN (k = 8, xyz, running statistics, three
-/// iterations), as `--preset idam` at tiny widths; `embedding` picks GNN or DGCNN.
+/// iterations), as `--preset idam` at tiny widths; `embedding` picks GNN, DGCNN or FPFH
+/// (whose width is FPFH's 33).
 pub fn tiny_idam(embedding: crate::net::idam::IdamEmbedding) -> BpnetConfig {
+    let fpfh = embedding == crate::net::idam::IdamEmbedding::Fpfh;
     BpnetConfig {
+        emb_dims: if fpfh {
+            crate::classical::fpfh::FPFH_DIM
+        } else {
+            tiny_config().emb_dims
+        },
         idam: Some(crate::net::idam::IdamConfig {
             embedding,
             hidden: 8,

@@ -144,7 +144,11 @@ fn prnet_training_fits_one_batch_and_needs_its_head() {
 fn idam_training_fits_one_batch_and_needs_its_head() {
     // IDAM's head on both embeddings: sampled kept points, similarity convolutions, its loss.
     use crate::net::idam::IdamEmbedding;
-    for embedding in [IdamEmbedding::Gnn, IdamEmbedding::Dgcnn] {
+    for embedding in [
+        IdamEmbedding::Gnn,
+        IdamEmbedding::Dgcnn,
+        IdamEmbedding::Fpfh,
+    ] {
         let net = crate::net::test_support::tiny_idam(embedding);
         let optim = OptimConfig {
             loss: Loss::Idam,

@@ -119,7 +119,8 @@ pub struct RecipeArgs {
     loss: String,
     /// IDAM's embedding with --loss idam: gnn (IDAM's 5-layer GNN on the k = 12 graph of xyz;
     /// sets k = 12 and xyz edges, as the reference) | dgcnn (BPNet's DGCNN with --edge-features
-    /// and its k: IDAM-M with --bn current).
+    /// and its k: IDAM-M with --bn current) | fpfh (33 FPFH values per point, computed on the
+    /// host, nothing learned before the head; sets the width to 33).
     #[arg(long, default_value = "gnn")]
     idam_embedding: String,
 }
@@ -202,11 +203,19 @@ impl RecipeArgs {
             let embedding = match self.idam_embedding.as_str() {
                 "gnn" => IdamEmbedding::Gnn,
                 "dgcnn" => IdamEmbedding::Dgcnn,
-                other => return Err(format!("--idam-embedding {other:?}: expected gnn or dgcnn")),
+                "fpfh" => IdamEmbedding::Fpfh,
+                other => {
+                    return Err(format!(
+                        "--idam-embedding {other:?}: expected gnn, dgcnn or fpfh"
+                    ));
+                }
             };
-            if embedding == IdamEmbedding::Gnn {
+            if embedding != IdamEmbedding::Dgcnn {
                 net.k = realreg::net::BpnetConfig::idam_small().k;
                 net.edge_features = realreg::net::EdgeFeatures::Xyz;
+            }
+            if embedding == IdamEmbedding::Fpfh {
+                net.emb_dims = realreg::net::BpnetConfig::idam_fpfh_small().emb_dims;
             }
             net.idam = Some(IdamConfig {
                 embedding,
@@ -454,23 +463,25 @@ fn apply_preset(config: &mut BpnetConfig, preset: &str) -> Result<(), String> {
             config.heads = sizes.heads;
             config.ff_dims = sizes.ff_dims;
         }
-        "idam" | "idam-m" => {
+        "idam" | "idam-m" | "idam-fpfh" => {
             let sizes = config.clone();
             *config = BpnetConfig {
                 input: sizes.input,
-                ..if preset == "idam" {
-                    BpnetConfig::idam_small()
-                } else {
-                    BpnetConfig::idam_m_small()
+                ..match preset {
+                    "idam" => BpnetConfig::idam_small(),
+                    "idam-m" => BpnetConfig::idam_m_small(),
+                    _ => BpnetConfig::idam_fpfh_small(),
                 }
             };
             config.size = sizes.size;
             config.edge_channels = sizes.edge_channels;
-            config.emb_dims = sizes.emb_dims;
+            if preset != "idam-fpfh" {
+                config.emb_dims = sizes.emb_dims;
+            }
         }
         p => {
             return Err(format!(
-                "--preset {p:?}: expected bpnet, dcp, prnet, idam or idam-m"
+                "--preset {p:?}: expected bpnet, dcp, prnet, idam, idam-m or idam-fpfh"
             ));
         }
     }
@@ -568,7 +579,7 @@ mod tests {
         assert_eq!((b.matcher, b.bn), (Matcher::Sinkhorn, BnMode::Current));
         let e = apply_preset(&mut b, "idem").unwrap_err();
         assert!(
-            e.contains("\"idem\"") && e.contains("bpnet, dcp, prnet, idam or idam-m"),
+            e.contains("\"idem\"") && e.contains("bpnet, dcp, prnet, idam, idam-m or idam-fpfh"),
             "{e}"
         );
         let mut i = BpnetConfig::small();
@@ -580,6 +591,10 @@ mod tests {
         let head = i.idam.expect("idam-m head");
         assert_eq!((i.k, i.bn), (20, BnMode::Current));
         assert_eq!(head.embedding, realreg::net::idam::IdamEmbedding::Dgcnn);
+        apply_preset(&mut i, "idam-fpfh").unwrap();
+        let head = i.idam.expect("idam-fpfh head");
+        assert_eq!((i.k, i.emb_dims), (12, 33));
+        assert_eq!(head.embedding, realreg::net::idam::IdamEmbedding::Fpfh);
         let mut p = BpnetConfig::reference();
         apply_preset(&mut p, "prnet").unwrap();
         assert!(p.prnet.is_some() && p.bn == realreg::net::BnMode::Running);

@@ -92,7 +92,11 @@ fn the_training_selection_pairs_half_true_matches_with_their_nearest_targets() {
 #[test]
 fn an_idam_network_predicts_a_rotation_from_its_weighted_matches() {
     let device = Device::flex();
-    for embedding in [IdamEmbedding::Gnn, IdamEmbedding::Dgcnn] {
+    for embedding in [
+        IdamEmbedding::Gnn,
+        IdamEmbedding::Dgcnn,
+        IdamEmbedding::Fpfh,
+    ] {
         let net = Bpnet::seeded(&tiny_idam(embedding), &device, 3).unwrap();
         assert_eq!(net.embed.is_some(), embedding == IdamEmbedding::Dgcnn);
         let (s, t) = (cloud(60, 0.0), cloud(48, 0.4));
@@ -181,6 +185,24 @@ fn the_config_is_checked_and_old_headers_read_without_the_head() {
     );
     assert!(BpnetConfig::idam_small().validate().is_ok());
     assert!(BpnetConfig::idam_m_small().validate().is_ok());
+    assert!(BpnetConfig::idam_fpfh_small().validate().is_ok());
+    // FPFH's width is 33, and its radius positive.
+    let wide = BpnetConfig {
+        emb_dims: 64,
+        ..BpnetConfig::idam_fpfh_small()
+    };
+    assert_eq!(wide.validate(), Err(ConfigError::Idam));
+    let mut flat = BpnetConfig::idam_fpfh_small();
+    flat.idam = flat.idam.map(|c| IdamConfig {
+        fpfh_radius: 0.0,
+        ..c
+    });
+    assert_eq!(flat.validate(), Err(ConfigError::Idam));
+    // Headers written before the FPFH radius existed read with its default.
+    let mut json = serde_json::to_value(BpnetConfig::idam_small()).unwrap();
+    json["idam"].as_object_mut().unwrap().remove("fpfh_radius");
+    let back: BpnetConfig = serde_json::from_value(json).unwrap();
+    assert_eq!(back, BpnetConfig::idam_small());
     let mut json = serde_json::to_value(BpnetConfig::small()).unwrap();
     json.as_object_mut().unwrap().remove("idam");
     let back: BpnetConfig = serde_json::from_value(json).unwrap();
@@ -193,8 +215,10 @@ fn idam_weights_round_trip_and_bound_their_parameters() {
     for config in [
         tiny_idam(IdamEmbedding::Gnn),
         tiny_idam(IdamEmbedding::Dgcnn),
+        tiny_idam(IdamEmbedding::Fpfh),
         BpnetConfig::idam_small(),
         BpnetConfig::idam_m_small(),
+        BpnetConfig::idam_fpfh_small(),
     ] {
         let net = Bpnet::seeded(&config, &device, 5).unwrap();
         let params = burn::module::Module::num_params(&net) as u128;
@@ -212,4 +236,46 @@ fn idam_weights_round_trip_and_bound_their_parameters() {
         assert_eq!(a.target_from_source, b.target_from_source);
         assert_eq!(a.matches, b.matches);
     }
+}
+
+#[test]
+fn the_fpfh_embedding_is_fpfh_of_outward_normals_and_ignores_a_rigid_motion() {
+    let device = Device::flex();
+    // An ellipsoid's surface (Fibonacci points): well-defined normals everywhere.
+    let pts: Vec<Vec3> = (0..120)
+        .map(|i| {
+            let z = 1.0 - 2.0 * (i as f32 + 0.5) / 120.0;
+            let (r, phi) = ((1.0 - z * z).sqrt(), i as f32 * 2.399_963);
+            Vec3::new(r * phi.cos(), 0.6 * r * phi.sin(), 0.8 * z)
+        })
+        .collect();
+    let motion = crate::transform::RigidTransform {
+        rotation: Mat3::from_rotation_y(1.1) * Mat3::from_rotation_x(-0.4),
+        translation: glam::Vec3::new(0.3, -0.2, 0.5),
+    };
+    let moved: Vec<Vec3> = pts.iter().map(|p| motion.apply_point(*p)).collect();
+    let tensor = |p: &[Vec3]| {
+        Tensor::<3>::from_data(
+            TensorData::new(crate::cloud::flatten(p), [1, p.len(), 3]),
+            &device,
+        )
+    };
+    let radius = 0.8;
+    let a = crate::net::host::values(fpfh_embedding(tensor(&pts), radius));
+    let b = crate::net::host::values(fpfh_embedding(tensor(&moved), radius));
+    assert_eq!(a.len(), 120 * crate::classical::fpfh::FPFH_DIM);
+    // Each point's three histograms sum to 200 each, scaled to 1.
+    for f in a.chunks(crate::classical::fpfh::BINS) {
+        let total: f32 = f.iter().sum();
+        assert!((total - 1.0).abs() < 1e-3, "{total}");
+    }
+    let worst = a
+        .iter()
+        .zip(&b)
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0f32, f32::max);
+    assert!(worst < 1e-3, "max |Δ| {worst} under a rigid motion");
+    // A cloud too small for normals gives zeros, not an error.
+    let two = crate::net::host::values(fpfh_embedding(tensor(&pts[..2]), radius));
+    assert!(two.iter().all(|v| *v == 0.0));
 }
