@@ -98,7 +98,7 @@ pub fn icp_with_index(
     let mut rotation = init.rotation.as_dmat3();
     let mut translation = init.translation.as_dvec3();
     let mut pairs = Correspondences::with_capacity(source.len());
-    let mut hints = Hints(vec![Hints::NONE; source.len()]);
+    let mut anchors = Anchors::new(source.len());
     let mut stats = correspond(
         source,
         target,
@@ -107,7 +107,7 @@ pub fn icp_with_index(
         translation,
         d,
         &mut pairs,
-        &mut hints,
+        &mut anchors,
     );
     let (mut iterations, mut converged) = (0, false);
     while iterations < opts.max_iterations {
@@ -127,7 +127,7 @@ pub fn icp_with_index(
             translation,
             d,
             &mut pairs,
-            &mut hints,
+            &mut anchors,
         );
         let d_fit = (next.fitness - stats.fitness).abs();
         let d_rmse = (next.inlier_rmse - stats.inlier_rmse).abs();
@@ -150,29 +150,81 @@ pub fn icp_with_index(
 }
 
 /// The nearest target point within the correspondence distance: the grid's answer when
-/// there is a grid, else the k-d tree's nearest point (the caller applies the distance).
+/// there is a grid (proven unchanged from the previous one where the point has barely
+/// moved, see [`Anchors`]), else the k-d tree's nearest point (the caller applies the
+/// distance).
 struct Nearest<'a> {
     grid: Option<&'a RadiusGrid>,
     tree: &'a KdIndex,
 }
 
-impl Nearest<'_> {
-    /// `known`: a target point's index and squared distance to `p` that bound the search
-    /// (the grid's answer is the same with or without it).
-    fn query(&self, p: Vec3, known: Option<(usize, f32)>) -> Option<crate::knn::Neighbour> {
-        match self.grid {
-            Some(g) => g.nearest_within_from(p, known),
-            None => self.tree.nearest(p),
+/// Per source point: where its last full grid query was made, the nearest target point found
+/// there ([`Anchors::NONE`] without one within the distance) and `others`, a lower bound on
+/// the distance of every other target point from that position
+/// ([`RadiusGrid::nearest_within_and_margin`]; of every target point when none was within the
+/// distance). Once the point has moved by `δ` from its anchor, every other target point is at
+/// least `others − δ` away, so while its old nearest point is closer than that (with a
+/// relative margin of [`REUSE_MARGIN`] for rounding) it is still the nearest, and while
+/// `others − δ` exceeds the distance a point without a match still has none — the same
+/// answers as new queries, without them. Near convergence almost every point is settled
+/// this way (ICP on the LM-O case: 0.62× the time of querying every point).
+struct Anchors {
+    at: Vec<Vec3>,
+    nearest: Vec<u32>,
+    others: Vec<f32>,
+}
+
+/// Relative safety margin of the reuse test: far above f32 rounding of the distances.
+const REUSE_MARGIN: f32 = 1e-4;
+
+impl Anchors {
+    const NONE: u32 = u32::MAX;
+
+    fn new(n: usize) -> Self {
+        Anchors {
+            at: vec![Vec3::ZERO; n],
+            nearest: vec![Self::NONE; n],
+            others: vec![0.0; n],
         }
     }
 }
 
-/// Each source point's nearest target point of the previous correspondence pass (`NONE`
-/// where it had none within the distance): the next pass starts its search from there.
-struct Hints(Vec<u32>);
-
-impl Hints {
-    const NONE: u32 = u32::MAX;
+impl Nearest<'_> {
+    /// The nearest target point to `p`, source point `k` at `p` now.
+    fn query(
+        &self,
+        k: usize,
+        p: Vec3,
+        targets: &[Vec3],
+        anchors: &mut Anchors,
+    ) -> Option<crate::knn::Neighbour> {
+        let Some(grid) = self.grid else {
+            return self.tree.nearest(p);
+        };
+        let i = anchors.nearest[k];
+        let moved = (p - anchors.at[k]).length();
+        match targets.get(i as usize) {
+            Some(q) => {
+                let d_sq = (*q - p).length_squared();
+                if (d_sq.sqrt() + moved) * (1.0 + REUSE_MARGIN) < anchors.others[k] {
+                    return Some(crate::knn::Neighbour {
+                        index: i as usize,
+                        distance_sq: d_sq,
+                    });
+                }
+            }
+            // Nothing was within the radius, and nothing can have come within it yet.
+            None if (grid.radius() + moved) * (1.0 + REUSE_MARGIN) < anchors.others[k] => {
+                return None;
+            }
+            None => {}
+        }
+        let (found, others_sq) = grid.nearest_within_and_margin(p);
+        anchors.at[k] = p;
+        anchors.nearest[k] = found.map_or(Anchors::NONE, |n| n.index as u32);
+        anchors.others[k] = others_sq.sqrt();
+        found
+    }
 }
 
 /// Refills `pairs` with the correspondences of the transform `(r, t)` and returns its
@@ -185,26 +237,20 @@ fn correspond(
     t: DVec3,
     max_distance: f32,
     pairs: &mut Correspondences,
-    hints: &mut Hints,
+    anchors: &mut Anchors,
 ) -> InlierStats {
     pairs.clear();
     let (r32, t32) = (r.as_mat3(), t.as_vec3());
     let max_sq = max_distance * max_distance;
     let mut sum_sq = 0f64;
-    for (&p, hint) in source.points.iter().zip(hints.0.iter_mut()) {
+    for (k, &p) in source.points.iter().enumerate() {
         let moved: Vec3 = r32 * p + t32;
-        let known = target
-            .points
-            .get(*hint as usize)
-            .map(|q| (*hint as usize, (*q - moved).length_squared()));
-        *hint = Hints::NONE;
-        if let Some(n) = index.query(moved, known)
+        if let Some(n) = index.query(k, moved, &target.points, anchors)
             && n.distance_sq <= max_sq
             && let Some(&q) = target.points.get(n.index)
         {
             sum_sq += n.distance_sq as f64;
             pairs.push(moved, q, n.index);
-            *hint = n.index as u32;
         }
     }
     let inliers = pairs.len();

@@ -149,16 +149,41 @@ impl RadiusGrid {
     /// [`RadiusGrid::nearest_within`] given a point already known to be that near:
     /// `known` = (its index, its squared distance to `query`, computed as
     /// `(p − query).length_squared()`). The answer is the same — the known point only bounds
-    /// the search from the start, so fewer cells are scanned. ICP passes each source point's
-    /// neighbour of the previous iteration, which has barely moved.
+    /// the search from the start, so fewer cells are scanned.
     pub fn nearest_within_from(
         &self,
         query: Vec3,
         known: Option<(usize, f32)>,
     ) -> Option<Neighbour> {
+        self.scan(query, known, false).0
+    }
+
+    /// The nearest point within the radius (as [`RadiusGrid::nearest_within`]) and a lower
+    /// bound on the squared distance from `query` of every other point (of every point when
+    /// none is within the radius): the least of the other scanned points' distances, the
+    /// bounds of the cells the scan skipped, and the distance to the edge of the 3 × 3 × 3
+    /// block of cells scanned — at least the squared radius when nothing else is within it.
+    /// ICP uses the gap between the two to prove, as a query point moves, that its answer
+    /// has not changed.
+    pub fn nearest_within_and_margin(&self, query: Vec3) -> (Option<Neighbour>, f32) {
+        self.scan(query, None, true)
+    }
+
+    /// The scan behind both queries; `second`: also track the second nearest, pruning the
+    /// cells against it instead of against the nearest.
+    fn scan(
+        &self,
+        query: Vec3,
+        known: Option<(usize, f32)>,
+        second: bool,
+    ) -> (Option<Neighbour>, f32) {
+        let r_sq = self.radius * self.radius;
         if !query.is_finite() {
-            return None;
+            return (None, 0.0);
         }
+        // Lower bound of the points outside the scanned block (squared), and of the cells
+        // skipped inside it.
+        let mut outside = f32::INFINITY;
         let edge = 1.0 / self.inv_cell;
         let rel = ((query - self.origin) * self.inv_cell).to_array();
         let cell = self.cell_coords(query);
@@ -169,10 +194,11 @@ impl RadiusGrid {
         for a in 0..3 {
             let (ci, n) = (cell[a], self.dims[a] as i64);
             if ci < -1 || ci > n {
-                return None; // no cell within one edge
+                return (None, r_sq); // no cell within one edge
             }
             let f = rel[a] - ci as f32;
             let gaps = [(f * edge).powi(2), 0.0, ((1.0 - f) * edge).powi(2)];
+            outside = outside.min(((f + 1.0) * edge).powi(2).min(((2.0 - f) * edge).powi(2)));
             for (k, o) in [-1i64, 0, 1].into_iter().enumerate() {
                 let c = ci + o;
                 slabs[a][k] = (0..n).contains(&c).then_some((c as usize, gaps[k]));
@@ -181,12 +207,12 @@ impl RadiusGrid {
         // `best_i == u32::MAX`: nothing found yet, so a point at exactly the radius is taken
         // (the radius is inclusive); afterwards equal distances go to the lower index. The
         // query's own row first, then only the rows and cells that can still hold a point no
-        // farther than the best so far.
-        let r_sq = self.radius * self.radius;
+        // farther than the bound (the best so far, or the second best when it is tracked).
         let (mut best_sq, mut best_i) = match known {
             Some((i, d)) if d <= r_sq && i < self.points.len() => (d, i as u32),
             _ => (r_sq, u32::MAX),
         };
+        let mut second_sq = f32::INFINITY;
         for kz in [1, 0, 2] {
             let Some((z, gz)) = slabs[2][kz] else {
                 continue;
@@ -196,10 +222,17 @@ impl RadiusGrid {
                     continue;
                 };
                 let row = gz + gy;
+                let bound = if second { second_sq.min(r_sq) } else { best_sq };
                 let mut xs = slabs[0]
                     .iter()
                     .flatten()
-                    .filter(|(_, gx)| row + gx <= best_sq)
+                    .filter(|(_, gx)| {
+                        let keep = row + gx <= bound;
+                        if !keep {
+                            outside = outside.min(row + gx);
+                        }
+                        keep
+                    })
                     .map(|&(x, _)| x);
                 let Some(x0) = xs.next() else { continue };
                 let x1 = xs.last().unwrap_or(x0);
@@ -209,16 +242,22 @@ impl RadiusGrid {
                 for (p, &i) in self.points[s..e].iter().zip(&self.indices[s..e]) {
                     let d = (*p - query).length_squared();
                     if d < best_sq || (d == best_sq && i < best_i) {
+                        if best_i != u32::MAX {
+                            second_sq = second_sq.min(best_sq);
+                        }
                         best_sq = d;
                         best_i = i;
+                    } else if second {
+                        second_sq = second_sq.min(d);
                     }
                 }
             }
         }
-        (best_i != u32::MAX).then_some(Neighbour {
+        let best = (best_i != u32::MAX).then_some(Neighbour {
             index: best_i as usize,
             distance_sq: best_sq,
-        })
+        });
+        (best, second_sq.min(outside))
     }
 }
 

@@ -229,3 +229,50 @@ fn kernel_weights() {
     assert!((RobustKernel::Tukey { k: 2.0 }.weight(1.0) - 0.5625).abs() < 1e-6);
     assert_eq!(RobustKernel::Tukey { k: 2.0 }.weight(2.5), 0.0);
 }
+
+#[test]
+fn reused_answers_equal_fresh_queries_along_a_path() {
+    // Source points drift in small, uneven steps (as ICP's transforms do); at every step the
+    // anchored answer is the grid's (and the k-d tree's within the distance) for every point.
+    let target = voxel_downsample(&fragment(), 0.05).unwrap();
+    let d = 0.12;
+    let grid = RadiusGrid::build(&target.points, d).unwrap();
+    let tree = KdIndex::build(&target.points).unwrap();
+    let nearest = Nearest {
+        grid: Some(&grid),
+        tree: &tree,
+    };
+    let source: Vec<Vec3> = target
+        .points
+        .iter()
+        .step_by(3)
+        .map(|p| *p + Vec3::new(0.03, -0.02, 0.01))
+        .collect();
+    let mut anchors = Anchors::new(source.len());
+    let centre = source.iter().copied().sum::<Vec3>() / source.len() as f32;
+    let mut reused = 0;
+    for step in 0..25 {
+        let motion = about(
+            centre,
+            Vec3::new(0.3, 1.0, 0.2).normalize(),
+            0.4 * step as f32,
+            Vec3::splat(0.002 * step as f32),
+        );
+        for (k, &p) in source.iter().enumerate() {
+            let moved = motion.apply_point(p);
+            let before = anchors.at[k];
+            let got = nearest.query(k, moved, &target.points, &mut anchors);
+            reused += usize::from(anchors.at[k] == before && step > 0);
+            let want = tree.nearest(moved).filter(|n| n.distance_sq <= d * d);
+            assert_eq!(
+                got.filter(|n| n.distance_sq <= d * d).map(|n| n.index),
+                want.map(|n| n.index),
+                "step {step} point {k}"
+            );
+        }
+    }
+    assert!(
+        reused > source.len() * 5,
+        "the anchors settle most queries ({reused})"
+    );
+}

@@ -93,3 +93,32 @@ fn a_known_near_point_changes_nothing_but_the_work() {
         }
     }
 }
+
+#[test]
+fn the_margin_bounds_every_other_point_and_the_answer_is_unchanged() {
+    let points = cloud(2_500, 6, 1.0);
+    for radius in [0.04, 0.15, 0.5] {
+        let grid = RadiusGrid::build(&points, radius).unwrap();
+        for q in cloud(300, 7, 1.3) {
+            let (got, others_sq) = grid.nearest_within_and_margin(q);
+            let want = grid.nearest_within(q);
+            assert_eq!(
+                got.map(|n| n.index),
+                want.map(|n| n.index),
+                "r {radius} q {q}"
+            );
+            assert_eq!(got.map(|n| n.distance_sq), want.map(|n| n.distance_sq));
+            assert!(others_sq >= radius * radius * (1.0 - 1e-6) || got.is_some());
+            for (i, p) in points.iter().enumerate() {
+                if got.is_some_and(|n| n.index == i) {
+                    continue;
+                }
+                let d = (*p - q).length_squared();
+                assert!(
+                    d >= others_sq,
+                    "r {radius} q {q}: point {i} at {d} < bound {others_sq}"
+                );
+            }
+        }
+    }
+}
