@@ -100,11 +100,9 @@ pub fn icp_with_index(
     let mut pairs = Correspondences::with_capacity(source.len());
     let mut anchors = Anchors::new(source.len());
     let mut stats = correspond(
-        source,
-        target,
+        (source, target),
         &nearest,
-        rotation,
-        translation,
+        (rotation, translation),
         d,
         &mut pairs,
         &mut anchors,
@@ -120,11 +118,9 @@ pub fn icp_with_index(
         translation = dr * translation + dt;
         iterations += 1;
         let next = correspond(
-            source,
-            target,
+            (source, target),
             &nearest,
-            rotation,
-            translation,
+            (rotation, translation),
             d,
             &mut pairs,
             &mut anchors,
@@ -230,11 +226,9 @@ impl Nearest<'_> {
 /// Refills `pairs` with the correspondences of the transform `(r, t)` and returns its
 /// inlier statistics (distance ≤ `max_distance`, as [`crate::registration::inlier_stats`]).
 fn correspond(
-    source: &PointCloud,
-    target: &PointCloud,
+    (source, target): (&PointCloud, &PointCloud),
     index: &Nearest,
-    r: DMat3,
-    t: DVec3,
+    (r, t): (DMat3, DVec3),
     max_distance: f32,
     pairs: &mut Correspondences,
     anchors: &mut Anchors,
