@@ -318,6 +318,32 @@ mod tests {
     }
 
     #[test]
+    fn training_differentiates_through_the_layers() {
+        // On an autodiff device the tensor layers run (not the host kernels), so every
+        // convolution gets a gradient.
+        let device = Device::flex().autodiff();
+        let config = BpnetConfig {
+            k: 4,
+            edge_channels: [4, 4, 4, 4],
+            emb_dims: 8,
+            ..BpnetConfig::small()
+        };
+        let net = config.dgcnn().init(&device);
+        let points = Tensor::<3>::random([1, 12, 3], burn::tensor::Distribution::Default, &device);
+        let graph = knn_graph(points.clone(), 4);
+        let grads = net.forward(points, graph, None).square().sum().backward();
+        for conv in &net.convs {
+            let g = conv
+                .weight
+                .val()
+                .grad(&grads)
+                .expect("a gradient for every convolution");
+            let g: Vec<f32> = g.into_data().try_to_vec().unwrap();
+            assert!(g.iter().any(|v| *v != 0.0));
+        }
+    }
+
+    #[test]
     fn the_host_graph_has_the_same_neighbour_sets_as_the_reference_topk() {
         let device = Device::flex();
         let pts: Vec<Vec3> = (0..50)

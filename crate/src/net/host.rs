@@ -20,8 +20,10 @@ use burn::tensor::{Device, Tensor};
 use super::vector;
 
 /// Whether a forward pass on `device` runs these kernels: burn's CPU device, no autodiff.
+/// (`Device`'s equality ignores the autodiff wrapper, hence the explicit check: on an
+/// autodiff device the host kernels would cut the graph.)
 pub fn on_host(device: &Device) -> bool {
-    *device == Device::flex()
+    !device.is_autodiff() && *device == Device::flex()
 }
 
 /// A tensor's values, row-major.
@@ -182,6 +184,12 @@ pub fn attention(q: Matrix, k: Matrix, v: Matrix, scale: f32, out: &mut [f32], o
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn only_inference_on_the_cpu_device_runs_on_the_host() {
+        assert!(on_host(&Device::flex()));
+        assert!(!on_host(&Device::flex().autodiff()));
+    }
 
     fn naive(a: &[f32], b: &[f32], m: usize, k: usize, n: usize) -> Vec<f32> {
         let mut out = vec![0.0f32; m * n];

@@ -18,7 +18,7 @@ use super::training_pair::{FixedSizes, TrainingPair, prepare_fixed};
 use super::visible::{SourceVisibility, connected_pieces, visible_from_around};
 use super::{Batch, SynthError, check};
 use crate::mesh::Mesh;
-use crate::prep::{Normalisation, PairNormalisation, normalise_mesh};
+use crate::prep::{Normalisation, PairNormalisation, PrepAblation, normalise_mesh};
 use crate::render::sample_surface;
 
 /// Image size of the visibility renders of [`SourceVisibility`] (pixels a side).
@@ -61,6 +61,12 @@ pub struct PairConfig {
     pub keep_depth: bool,
     /// Seed of the generator (PCG64-MCG; the same pairs on every platform). Default 0.
     pub seed: u64,
+    /// Guidelines 1 and 5 as switches, for training the paper's Table 4 rows without them
+    /// (default both on). Without the shared scale the target is scaled by its own extent —
+    /// the network sees two clouds in different units — while the labels and
+    /// [`TrainingPair::target_from_source`] stay in the shared unit (the true
+    /// correspondences); without voxels both clouds are drawn from their raw points.
+    pub ablation: PrepAblation,
 }
 
 impl Default for PairConfig {
@@ -81,6 +87,7 @@ impl Default for PairConfig {
             max_meshes: 5,
             keep_depth: false,
             seed: 0,
+            ablation: PrepAblation::default(),
         }
     }
 }
@@ -256,7 +263,14 @@ impl<S: MeshProvider> PairGenerator<S> {
             num_target: cfg.num_target,
         };
         let seeds = (self.rng.next_u64(), self.rng.next_u64());
-        let fixed = prepare_fixed(&source, &view.cloud, &prep, sizes, seeds)?;
+        let mut fixed = prepare_fixed(
+            &source,
+            &view.cloud,
+            &prep,
+            sizes,
+            seeds,
+            cfg.ablation.voxelise,
+        )?;
         let target_from_source = prep.to_normalised(&camera_from_model);
         let assignment = ground_truth_assignment(
             &fixed.source.points,
@@ -264,6 +278,21 @@ impl<S: MeshProvider> PairGenerator<S> {
             &target_from_source,
             cfg.match_threshold,
         )?;
+        let mut viewpoint = prep.target().apply_point(glam::Vec3::ZERO);
+        if !cfg.ablation.shared_scale {
+            // Guideline 1 off: the target (centred) into [-1, 1] by its own extent, after
+            // the labels were found in the shared unit.
+            let half = fixed
+                .target
+                .points
+                .iter()
+                .map(|p| p.abs().max_element())
+                .fold(0.0f32, f32::max);
+            if half > 0.0 {
+                fixed.target.points.iter_mut().for_each(|p| *p /= half);
+                viewpoint /= half;
+            }
+        }
         Ok(TrainingPair {
             source: fixed.source,
             target: fixed.target,
@@ -274,7 +303,7 @@ impl<S: MeshProvider> PairGenerator<S> {
             source_voxels: fixed.source_voxels,
             target_voxels: fixed.target_voxels,
             voxel_size: fixed.voxel_size,
-            viewpoint: crate::camera::Viewpoint::At(prep.target().apply_point(glam::Vec3::ZERO)),
+            viewpoint: crate::camera::Viewpoint::At(viewpoint),
             depth: cfg.keep_depth.then_some(view.depth),
         })
     }

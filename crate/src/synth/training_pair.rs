@@ -13,7 +13,10 @@ pub struct TrainingPair {
     pub source: PointCloud,
     /// `M` observed points in the normalised target frame (with normals when known).
     pub target: PointCloud,
-    /// The true pose between the two clouds: `target ≈ R · source + t`, normalised units.
+    /// The true pose between the two clouds: `target ≈ R · source + t`, normalised units (the
+    /// shared unit: with [`crate::prep::PrepAblation::shared_scale`] off the target is then
+    /// scaled by its own extent — `normalisation` and this pose stay those of the shared unit
+    /// — and no rigid pose maps one cloud onto the other).
     pub target_from_source: RigidTransform,
     /// Ground-truth matches and outliers ([`super::assign`]).
     pub assignment: Assignment,
@@ -64,14 +67,22 @@ pub(crate) fn prepare_fixed(
     prep: &PairNormalisation,
     sizes: FixedSizes,
     seeds: (u64, u64),
+    voxelise: bool,
 ) -> Result<Fixed, PrepError> {
-    let d = crate::prep::downsample_pair(
-        &prep.model().apply(model),
-        &prep.target().apply(target),
-        sizes.voxel_size,
-        (sizes.num_source, sizes.num_target),
-        seeds,
-    )?;
+    let (model, target) = (prep.model().apply(model), prep.target().apply(target));
+    let counts = (sizes.num_source, sizes.num_target);
+    let d = if voxelise {
+        crate::prep::downsample_pair(&model, &target, sizes.voxel_size, counts, seeds)?
+    } else {
+        // Guideline 5 off: the raw points drawn to the fixed sizes.
+        crate::prep::Downsampled {
+            source: crate::prep::subsample_exact(&model, counts.0, seeds.0)?,
+            target: crate::prep::subsample_exact(&target, counts.1, seeds.1)?,
+            source_voxels: model.len(),
+            target_voxels: target.len(),
+            voxel_size: sizes.voxel_size,
+        }
+    };
     Ok(Fixed {
         source: d.source,
         target: d.target,

@@ -170,6 +170,8 @@ pub fn run(cfg: &RunConfig, progress: &mut dyn FnMut(&Value)) -> Result<Option<V
         "loss": cfg.optim.loss.name(),
         "matcher": format!("{:?}", trainer.net.config().matcher),
         "init": cfg.init.as_ref().map(|p| p.display().to_string()),
+        "shared_scale": cfg.pair.ablation.shared_scale,
+        "voxelise": cfg.pair.ablation.voxelise,
     })
     .as_object()
     .cloned()

@@ -123,6 +123,15 @@ pub struct RecipeArgs {
     /// host, nothing learned before the head; sets the width to 33).
     #[arg(long, default_value = "gnn")]
     idam_embedding: String,
+    /// Ablation of guideline 1 in the training pairs (the paper's Table 4): the target scaled
+    /// by its own extent, not the model's scale (labels from the true correspondences).
+    /// Evaluate such a network with the same flag.
+    #[arg(long)]
+    no_shared_scale: bool,
+    /// Ablation of guideline 5 in the training pairs: both clouds subsampled without the voxel
+    /// grid. Evaluate such a network with the same flag.
+    #[arg(long)]
+    no_voxel: bool,
 }
 
 impl RecipeArgs {
@@ -230,6 +239,10 @@ impl RecipeArgs {
             match_threshold: threshold,
             min_target_points: (m / 2).max(16),
             rotation,
+            ablation: realreg::prep::PrepAblation {
+                shared_scale: !self.no_shared_scale,
+                voxelise: !self.no_voxel,
+            },
             ..PairConfig::default()
         };
         Ok((net, pair))

@@ -107,6 +107,65 @@ fn rendered_pairs_have_consistent_ground_truth() {
 }
 
 #[test]
+fn training_pairs_without_guidelines_1_and_5() {
+    let pair = |ablation| {
+        let config = PairConfig {
+            ablation,
+            ..small_config(5)
+        };
+        PairGenerator::new(vec![Mesh::cuboid(Vec3::new(3.0, 2.0, 1.0))], config)
+            .unwrap()
+            .next_pair()
+            .unwrap()
+    };
+    let on = pair(crate::prep::PrepAblation::default());
+    // Guideline 1 off: the same pair, the target scaled by its own extent after labelling.
+    let own = pair(crate::prep::PrepAblation {
+        shared_scale: false,
+        voxelise: true,
+    });
+    assert_eq!(own.assignment, on.assignment);
+    assert_eq!(own.source, on.source);
+    assert_eq!(own.target_from_source, on.target_from_source);
+    let extent = |c: &crate::cloud::PointCloud| {
+        c.points
+            .iter()
+            .map(|p| p.abs().max_element())
+            .fold(0.0f32, f32::max)
+    };
+    assert!((extent(&own.target) - 1.0).abs() < 1e-6);
+    let ratio = extent(&on.target);
+    for (a, b) in own.target.points.iter().zip(&on.target.points) {
+        assert!((*a * ratio - *b).length() < 1e-5);
+    }
+    // Guideline 5 off: the raw samples and view points drawn directly, labels still true.
+    let raw = pair(crate::prep::PrepAblation {
+        shared_scale: true,
+        voxelise: false,
+    });
+    assert!(
+        raw.source_voxels > on.source_voxels,
+        "{} vs {}",
+        raw.source_voxels,
+        on.source_voxels
+    );
+    let moved: Vec<Vec3> = raw
+        .source
+        .points
+        .iter()
+        .map(|&s| raw.target_from_source.apply_point(s))
+        .collect();
+    for (i, j) in raw.assignment.pairs() {
+        assert!(moved[i].distance(raw.target.points[j]) < MATCH_THRESHOLD);
+    }
+    assert!(
+        raw.assignment.matches() > 30,
+        "{}",
+        raw.assignment.matches()
+    );
+}
+
+#[test]
 fn unusable_views_are_retried_then_reported() {
     let cfg = PairConfig {
         min_target_points: 1_000_000,
