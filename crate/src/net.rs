@@ -60,11 +60,34 @@ pub enum NetError {
     Weights(#[from] WeightsError),
     #[error("preparing the clouds failed: {0}")]
     Prep(#[from] crate::prep::PrepError),
+    #[error("{0} runs on the CPU device only (use the cpu backend)")]
+    CpuOnly(&'static str),
 }
 
 /// The CPU device every build has.
 pub fn cpu() -> burn::tensor::Device {
     burn::tensor::Device::flex()
+}
+
+/// The device a command line names: `cpu` (burn's CPU backend) or, in native builds with the
+/// `webgpu` feature, `wgpu` (wgpu's default adapter — Vulkan on Linux: a GPU, or Mesa's
+/// lavapipe on a machine without one), initialised here so that a missing adapter is an
+/// error and not a panic at the first tensor.
+pub fn device_named(name: &str) -> Result<burn::tensor::Device, String> {
+    match name {
+        "cpu" => Ok(cpu()),
+        #[cfg(all(feature = "webgpu", not(target_arch = "wasm32")))]
+        "wgpu" => burn::tensor::Device::wgpu_options()
+            .init()
+            .map_err(|e| format!("--device wgpu: no usable wgpu adapter ({e})")),
+        #[cfg(not(all(feature = "webgpu", not(target_arch = "wasm32"))))]
+        "wgpu" => Err(
+            "--device wgpu: this build has no GPU device (build with --features \
+                       cli,webgpu, as scripts/train-gpu does)"
+                .into(),
+        ),
+        other => Err(format!("--device {other:?}: expected cpu or wgpu")),
+    }
 }
 
 /// The values of `tensor`, read back to the host without blocking (required on WebGPU in a

@@ -5,9 +5,11 @@
 //! of a query lies in the 3 × 3 × 3 cells around the query's cell, so scanning those cells
 //! answers exactly what the k-d tree answers (the nearest point, kept when within `r`), with
 //! no tree descent: the points are sorted by cell (a counting sort), each cell is a range of
-//! that array, and a query outside the grid's box returns at once; a caller can seed the search
-//! with a point known to be near ([`RadiusGrid::nearest_within_from`]: ICP's previous neighbour),
-//! which prunes rows of cells from the start. (Cells of edge r / 2, scanning up to 5 × 5 × 5
+//! that array, and a query outside the grid's box returns at once. A caller can seed the search
+//! with a point known to be near ([`RadiusGrid::nearest_within_from`]), which prunes rows of
+//! cells from the start, or ask for a lower bound on every other point's distance as well
+//! ([`RadiusGrid::nearest_within_and_margin`]: ICP's query, which lets it reuse an answer while
+//! the query point provably has the same nearest point). (Cells of edge r / 2, scanning up to 5 × 5 × 5
 //! of them, were tried: 1.7× slower on the LM-O ICP case — a quarter of the model's points
 //! have no neighbour within r and pay for every row.) small_gicp and KISS-ICP
 //! use voxel maps for the same reason (theirs are approximate; this one is exact).

@@ -621,6 +621,18 @@ impl Bpnet {
         device: &Device,
     ) -> Result<Prediction, NetError> {
         Self::check_input(source, target)?;
+        // The FPFH embedding reads the input back synchronously (a trap on WebGPU in a
+        // browser).
+        if self
+            .config()
+            .idam
+            .is_some_and(|c| c.embedding == idam::IdamEmbedding::Fpfh)
+            && *device != super::cpu()
+        {
+            return Err(NetError::CpuOnly(
+                "IDAM(FPFH) (FPFH is computed on the host)",
+            ));
+        }
         if let Some((packed, columns)) = self.packed_head(source, target, device) {
             let packed = super::read_f32(packed).await.map_err(NetError::Readback)?;
             return self.finish_packed(source, target, &packed, columns);

@@ -67,9 +67,16 @@ impl<'a> Matrix<'a> {
 
     fn check(&self, what: &str) {
         assert!(self.cols <= self.stride, "{what}: cols beyond the stride");
+        assert!(
+            self.stride <= isize::MAX as usize,
+            "{what}: stride beyond isize"
+        );
         if self.rows > 0 && self.cols > 0 {
+            let end = (self.rows - 1)
+                .checked_mul(self.stride)
+                .and_then(|x| x.checked_add(self.cols));
             assert!(
-                (self.rows - 1) * self.stride + self.cols <= self.data.len(),
+                end.is_some_and(|e| e <= self.data.len()),
                 "{what}: {} × {} (stride {}) does not fit {} values",
                 self.rows,
                 self.cols,
@@ -93,11 +100,18 @@ pub fn matmul(a: Matrix, b: Matrix, transpose_b: bool, out: &mut [f32], out_stri
     };
     assert_eq!(k, kb, "inner dimensions differ");
     assert!(n <= out_stride, "out: cols beyond the stride");
+    assert!(
+        out_stride <= isize::MAX as usize,
+        "out: stride beyond isize"
+    );
     if m == 0 || n == 0 {
         return;
     }
+    let end = (m - 1)
+        .checked_mul(out_stride)
+        .and_then(|x| x.checked_add(n));
     assert!(
-        (m - 1) * out_stride + n <= out.len(),
+        end.is_some_and(|e| e <= out.len()),
         "out: {m} × {n} does not fit"
     );
     // b's element (p, j): row-major b[p·stride + j], or bᵀ's: b[j·stride + p].
@@ -245,6 +259,18 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    #[should_panic(expected = "does not fit")]
+    fn matmul_refuses_a_stride_that_wraps() {
+        let a = Matrix {
+            data: &[0.0],
+            rows: 2,
+            cols: 1,
+            stride: isize::MAX as usize,
+        };
+        matmul(a, Matrix::dense(&[1.0], 1, 1), false, &mut [0.0; 2], 1);
     }
 
     #[test]

@@ -95,8 +95,9 @@ pub const FPFH_RADIUS: f32 = 0.6;
 /// Neighbours of the normals under the FPFH embedding, and FPFH's own most neighbours.
 const FPFH_NORMAL_K: usize = 16;
 const FPFH_MAX_NN: usize = 100;
-/// FPFH's three 11-bin histograms sum to 200 each (Open3D's convention); scaled, each sums
-/// to 1 (the net's inputs stay near the unit range).
+/// FPFH's three 11-bin histograms sum to 200 each (Open3D's convention; 100 or 0 for a point
+/// whose neighbours give no histogram); scaled, each sums to 1 (the net's inputs stay near
+/// the unit range).
 const FPFH_SCALE: f32 = 1.0 / 200.0;
 
 impl Default for IdamConfig {

@@ -140,6 +140,19 @@ impl PairNormalisation {
         }
     }
 
+    /// The same with the target's scale replaced: the ablation of guideline 1 in training
+    /// pairs (the target into [-1, 1] by its own extent, as [`Self::each_own_scale`] does at
+    /// inference).
+    pub fn with_target_scale(self, scale: f32) -> Self {
+        Self {
+            target: Normalisation {
+                scale,
+                ..self.target
+            },
+            ..self
+        }
+    }
+
     pub fn model(&self) -> &Normalisation {
         &self.model
     }

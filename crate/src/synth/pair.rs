@@ -263,36 +263,42 @@ impl<S: MeshProvider> PairGenerator<S> {
             num_target: cfg.num_target,
         };
         let seeds = (self.rng.next_u64(), self.rng.next_u64());
-        let mut fixed = prepare_fixed(
+        // Guideline 1 off: the target into [-1, 1] by its own extent before the voxels, as
+        // `PairNormalisation::each_own_scale` prepares it at inference (`--no-shared-scale`).
+        let own = (!cfg.ablation.shared_scale)
+            .then(|| {
+                view.cloud
+                    .points
+                    .iter()
+                    .map(|&p| (p - centre).abs().max_element())
+                    .fold(0.0f32, f32::max)
+            })
+            .filter(|half| *half > 0.0);
+        let input = match own {
+            Some(half) => prep.with_target_scale(prep.target().scale / half),
+            None => prep,
+        };
+        let fixed = prepare_fixed(
             &source,
             &view.cloud,
-            &prep,
+            &input,
             sizes,
             seeds,
             cfg.ablation.voxelise,
         )?;
         let target_from_source = prep.to_normalised(&camera_from_model);
+        // Labels from the true correspondences, in the shared unit.
+        let shared_target: Vec<glam::Vec3> = match own {
+            Some(half) => fixed.target.points.iter().map(|&p| p * half).collect(),
+            None => fixed.target.points.clone(),
+        };
         let assignment = ground_truth_assignment(
             &fixed.source.points,
-            &fixed.target.points,
+            &shared_target,
             &target_from_source,
             cfg.match_threshold,
         )?;
-        let mut viewpoint = prep.target().apply_point(glam::Vec3::ZERO);
-        if !cfg.ablation.shared_scale {
-            // Guideline 1 off: the target (centred) into [-1, 1] by its own extent, after
-            // the labels were found in the shared unit.
-            let half = fixed
-                .target
-                .points
-                .iter()
-                .map(|p| p.abs().max_element())
-                .fold(0.0f32, f32::max);
-            if half > 0.0 {
-                fixed.target.points.iter_mut().for_each(|p| *p /= half);
-                viewpoint /= half;
-            }
-        }
+        let viewpoint = input.target().apply_point(glam::Vec3::ZERO);
         Ok(TrainingPair {
             source: fixed.source,
             target: fixed.target,

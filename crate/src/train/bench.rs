@@ -9,7 +9,7 @@ use burn::optim::GradientsParams;
 use serde::Serialize;
 
 use super::{OptimConfig, TrainError, Trainer};
-use crate::net::{BpnetConfig, cpu};
+use crate::net::BpnetConfig;
 use crate::synth::{Corpus, PairConfig, PairGenerator};
 
 /// Medians over the timed steps, milliseconds.
@@ -47,6 +47,7 @@ pub fn bench_train(
     optim: OptimConfig,
     data_dir: &Path,
     steps: usize,
+    device: &burn::tensor::Device,
 ) -> Result<TrainBench, TrainError> {
     let corpus =
         Corpus::from_split(data_dir, "train").map_err(|e| TrainError::Config(e.to_string()))?;
@@ -57,7 +58,7 @@ pub fn bench_train(
         .map(|_| data.next_batch(optim.batch))
         .collect::<Result<Vec<_>, _>>()?;
     let data_ms = t0.elapsed().as_secs_f64() * 1e3 / batches.len() as f64;
-    let device = cpu();
+    let device = device.clone();
     device.seed(0);
     let mut trainer = Trainer::new(net, optim, &device)?;
     let params = burn::module::Module::num_params(&trainer.net);

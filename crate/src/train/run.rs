@@ -40,6 +40,8 @@ pub struct RunConfig {
     /// with a fresh optimiser: fine-tuning, e.g. at another input size. Their sizes and edge
     /// features must be the run's; the run's input (points, voxel) replaces theirs.
     pub init: Option<PathBuf>,
+    /// The device the steps run on ([`cpu`] by default; `realreg train --device`).
+    pub device: burn::tensor::Device,
 }
 
 impl RunConfig {
@@ -60,6 +62,7 @@ impl RunConfig {
             seed: 0,
             time_limit_s: None,
             init: None,
+            device: cpu(),
         }
     }
 }
@@ -115,7 +118,7 @@ pub fn run(cfg: &RunConfig, progress: &mut dyn FnMut(&Value)) -> Result<Option<V
     std::fs::create_dir_all(&cfg.out)
         .map_err(|e| TrainError::Config(format!("cannot create {}: {e}", cfg.out.display())))?;
     let ckpt_dir = cfg.out.join("checkpoint");
-    let device = cpu();
+    let device = cfg.device.clone();
     let (mut trainer, elapsed0) = match Checkpoint::read(&ckpt_dir)? {
         Some(_) => {
             let (mut t, state) = Checkpoint::resume(&ckpt_dir, &device)?;
@@ -179,7 +182,7 @@ pub fn run(cfg: &RunConfig, progress: &mut dyn FnMut(&Value)) -> Result<Option<V
     emit(
         &mut log,
         json!({"kind": "start", "iteration": trainer.iteration, "config": run_meta,
-               "threads": rayon_threads()}),
+               "threads": rayon_threads(), "device": format!("{:?}", device)}),
     );
     let pair = PairConfig {
         seed: cfg.seed,

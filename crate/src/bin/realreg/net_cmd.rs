@@ -123,6 +123,10 @@ pub struct RecipeArgs {
     /// host, nothing learned before the head; sets the width to 33).
     #[arg(long, default_value = "gnn")]
     idam_embedding: String,
+    /// The device of the training steps: cpu | wgpu (builds with the `webgpu` feature:
+    /// wgpu's default adapter, Vulkan on Linux; `scripts/train-gpu`).
+    #[arg(long, default_value = "cpu")]
+    device: String,
     /// Ablation of guideline 1 in the training pairs (the paper's Table 4): the target scaled
     /// by its own extent, not the model's scale (labels from the true correspondences).
     /// Evaluate such a network with the same flag.
@@ -321,6 +325,7 @@ pub fn train(args: &TrainArgs) -> Result<bool, String> {
     cfg.time_limit_s = args.time_limit;
     cfg.seed = args.seed;
     cfg.init = args.init.clone();
+    cfg.device = realreg::net::device_named(&args.recipe.device)?;
     let mut bar = crate::progress::Progress::new("train", cfg.iterations);
     let total = cfg.iterations;
     let last = run(&cfg, &mut |line| {
@@ -364,8 +369,10 @@ pub fn bench_train(args: &BenchTrainArgs) -> Result<bool, String> {
     args.recipe.set_threads();
     let (net, pair) = args.recipe.build()?;
     let optim = args.recipe.optim(1e-3, 1e-4);
-    let report = realreg::train::bench::bench_train(&net, &pair, optim, &args.data, args.steps)
-        .map_err(|e| e.to_string())?;
+    let device = realreg::net::device_named(&args.recipe.device)?;
+    let report =
+        realreg::train::bench::bench_train(&net, &pair, optim, &args.data, args.steps, &device)
+            .map_err(|e| e.to_string())?;
     let mut v = serde_json::to_value(&report).map_err(|e| e.to_string())?;
     if let Some(o) = v.as_object_mut() {
         o.insert("threads".into(), json!(rayon_threads(args.recipe.threads)));

@@ -119,12 +119,13 @@ fn training_pairs_without_guidelines_1_and_5() {
             .unwrap()
     };
     let on = pair(crate::prep::PrepAblation::default());
-    // Guideline 1 off: the same pair, the target scaled by its own extent after labelling.
+    // Guideline 1 off: the same view and source; the target scaled by its own extent before
+    // the voxels (as `--no-shared-scale` prepares it at inference); labels still the true
+    // correspondences, in the shared unit.
     let own = pair(crate::prep::PrepAblation {
         shared_scale: false,
         voxelise: true,
     });
-    assert_eq!(own.assignment, on.assignment);
     assert_eq!(own.source, on.source);
     assert_eq!(own.target_from_source, on.target_from_source);
     let extent = |c: &crate::cloud::PointCloud| {
@@ -133,10 +134,37 @@ fn training_pairs_without_guidelines_1_and_5() {
             .map(|p| p.abs().max_element())
             .fold(0.0f32, f32::max)
     };
-    assert!((extent(&own.target) - 1.0).abs() < 1e-6);
-    let ratio = extent(&on.target);
-    for (a, b) in own.target.points.iter().zip(&on.target.points) {
-        assert!((*a * ratio - *b).length() < 1e-5);
+    let (e_own, e_on) = (extent(&own.target), extent(&on.target));
+    assert!(e_own <= 1.0 + 1e-5 && e_own > 0.8, "{e_own}");
+    assert!(
+        (e_on - e_own).abs() > 0.05,
+        "the units differ: {e_on} vs {e_own}"
+    );
+    // The raw view's extent, recovered from the two: labels hold once scaled back.
+    let moved: Vec<Vec3> = own
+        .source
+        .points
+        .iter()
+        .map(|&s| own.target_from_source.apply_point(s))
+        .collect();
+    assert!(
+        own.assignment.matches() > 30,
+        "{}",
+        own.assignment.matches()
+    );
+    let half = {
+        // The own-unit target is the shared one divided by the raw view's half extent: find
+        // that factor from a matched pair's geometry (all pairs must agree within a voxel).
+        let mut r: Vec<f32> = own
+            .assignment
+            .pairs()
+            .map(|(i, j)| moved[i].length() / own.target.points[j].length().max(1e-6))
+            .collect();
+        r.sort_by(f32::total_cmp);
+        r[r.len() / 2]
+    };
+    for (i, j) in own.assignment.pairs() {
+        assert!(moved[i].distance(own.target.points[j] * half) < MATCH_THRESHOLD + 0.02);
     }
     // Guideline 5 off: the raw samples and view points drawn directly, labels still true.
     let raw = pair(crate::prep::PrepAblation {
