@@ -5,14 +5,13 @@
 //! of a query lies in the 3 × 3 × 3 cells around the query's cell, so scanning those cells
 //! answers exactly what the k-d tree answers (the nearest point, kept when within `r`), with
 //! no tree descent: the points are sorted by cell (a counting sort), each cell is a range of
-//! that array, and a query outside the grid's box returns at once. A caller can seed the search
-//! with a point known to be near ([`RadiusGrid::nearest_within_from`]), which prunes rows of
-//! cells from the start, or ask for a lower bound on every other point's distance as well
-//! ([`RadiusGrid::nearest_within_and_margin`]: ICP's query, which lets it reuse an answer while
-//! the query point provably has the same nearest point). (Cells of edge r / 2, scanning up to 5 × 5 × 5
-//! of them, were tried: 1.7× slower on the LM-O ICP case — a quarter of the model's points
-//! have no neighbour within r and pay for every row.) small_gicp and KISS-ICP
-//! use voxel maps for the same reason (theirs are approximate; this one is exact).
+//! that array, and a query outside the grid's box returns at once. A caller can also ask for a
+//! lower bound on every other point's distance ([`RadiusGrid::nearest_within_and_margin`]:
+//! ICP's query, which lets it reuse an answer while the query point provably has the same
+//! nearest point). (Cells of edge r / 2, scanning up to 5 × 5 × 5 of them, were tried: 1.7×
+//! slower on the LM-O ICP case — a quarter of the model's points have no neighbour within r
+//! and pay for every row.) small_gicp and KISS-ICP use voxel maps for the same reason (theirs
+//! are approximate; this one is exact).
 //!
 //! The grid is dense over the points' bounding box, so it is only built when that box holds
 //! at most [`MAX_CELLS`] cells ([`RadiusGrid::build`] returns `None` otherwise and callers
@@ -145,19 +144,7 @@ impl RadiusGrid {
     /// The nearest point to `query` within the grid's radius (inclusive), with its index in
     /// the slice the grid was built from; among equally near points the lowest index.
     pub fn nearest_within(&self, query: Vec3) -> Option<Neighbour> {
-        self.nearest_within_from(query, None)
-    }
-
-    /// [`RadiusGrid::nearest_within`] given a point already known to be that near:
-    /// `known` = (its index, its squared distance to `query`, computed as
-    /// `(p − query).length_squared()`). The answer is the same — the known point only bounds
-    /// the search from the start, so fewer cells are scanned.
-    pub fn nearest_within_from(
-        &self,
-        query: Vec3,
-        known: Option<(usize, f32)>,
-    ) -> Option<Neighbour> {
-        self.scan(query, known, false).0
+        self.scan(query, false).0
     }
 
     /// The nearest point within the radius (as [`RadiusGrid::nearest_within`]) and a lower
@@ -168,17 +155,12 @@ impl RadiusGrid {
     /// ICP uses the gap between the two to prove, as a query point moves, that its answer
     /// has not changed.
     pub fn nearest_within_and_margin(&self, query: Vec3) -> (Option<Neighbour>, f32) {
-        self.scan(query, None, true)
+        self.scan(query, true)
     }
 
     /// The scan behind both queries; `second`: also track the second nearest, pruning the
     /// cells against it instead of against the nearest.
-    fn scan(
-        &self,
-        query: Vec3,
-        known: Option<(usize, f32)>,
-        second: bool,
-    ) -> (Option<Neighbour>, f32) {
+    fn scan(&self, query: Vec3, second: bool) -> (Option<Neighbour>, f32) {
         let r_sq = self.radius * self.radius;
         if !query.is_finite() {
             return (None, 0.0);
@@ -210,10 +192,7 @@ impl RadiusGrid {
         // (the radius is inclusive); afterwards equal distances go to the lower index. The
         // query's own row first, then only the rows and cells that can still hold a point no
         // farther than the bound (the best so far, or the second best when it is tracked).
-        let (mut best_sq, mut best_i) = match known {
-            Some((i, d)) if d <= r_sq && i < self.points.len() => (d, i as u32),
-            _ => (r_sq, u32::MAX),
-        };
+        let (mut best_sq, mut best_i) = (r_sq, u32::MAX);
         let mut second_sq = f32::INFINITY;
         for kz in [1, 0, 2] {
             let Some((z, gz)) = slabs[2][kz] else {

@@ -71,30 +71,6 @@ fn refuses_what_it_cannot_grid() {
 }
 
 #[test]
-fn a_known_near_point_changes_nothing_but_the_work() {
-    let points = cloud(3_000, 4, 1.0);
-    for radius in [0.05, 0.3] {
-        let grid = RadiusGrid::build(&points, radius).unwrap();
-        for (qi, q) in cloud(400, 5, 1.2).into_iter().enumerate() {
-            let want = grid.nearest_within(q);
-            // Any point within the radius as the seed — the answer itself, another one, or
-            // one beyond the radius (ignored).
-            for seed in [want.map(|n| n.index), Some(qi % points.len()), Some(7)] {
-                let Some(i) = seed else { continue };
-                let known = Some((i, (points[i] - q).length_squared()));
-                let got = grid.nearest_within_from(q, known);
-                assert_eq!(
-                    got.map(|n| n.index),
-                    want.map(|n| n.index),
-                    "r {radius} q {q} seed {i}"
-                );
-                assert_eq!(got.map(|n| n.distance_sq), want.map(|n| n.distance_sq));
-            }
-        }
-    }
-}
-
-#[test]
 fn the_margin_bounds_every_other_point_and_the_answer_is_unchanged() {
     let points = cloud(2_500, 6, 1.0);
     for radius in [0.04, 0.15, 0.5] {
