@@ -116,17 +116,7 @@ impl PairNormalisation {
         model_points: &[Vec3],
         target_points: &[Vec3],
     ) -> Result<Self, PrepError> {
-        let model = normalise_model(model_points)?;
-        let mut target = normalise_target(target_points, &model)?;
-        let half = target_points
-            .iter()
-            .map(|&p| (p - target.centre).abs().max_element())
-            .fold(0.0f32, f32::max);
-        if !(half > 0.0) {
-            return Err(PrepError::ZeroExtent { what: "target" });
-        }
-        target.scale = 1.0 / half;
-        Ok(Self { model, target })
+        Self::new(model_points, target_points)?.with_own_target_scale(target_points)
     }
 
     /// From a model normalisation and the target's centre (the scale is the model's).
@@ -140,17 +130,24 @@ impl PairNormalisation {
         }
     }
 
-    /// The same with the target's scale replaced: the ablation of guideline 1 in training
-    /// pairs (the target into [-1, 1] by its own extent, as [`Self::each_own_scale`] does at
-    /// inference).
-    pub fn with_target_scale(self, scale: f32) -> Self {
-        Self {
+    /// The same with the target, on its centre, scaled by its own extent (`1 / max |y −
+    /// c|_∞` over `target_points`) instead of the model's scale: the ablation of guideline 1
+    /// ([`Self::each_own_scale`] at inference, the training pairs' `PrepAblation`).
+    pub fn with_own_target_scale(self, target_points: &[Vec3]) -> Result<Self, PrepError> {
+        let half = target_points
+            .iter()
+            .map(|&p| (p - self.target.centre).abs().max_element())
+            .fold(0.0f32, f32::max);
+        if !(half > 0.0) {
+            return Err(PrepError::ZeroExtent { what: "target" });
+        }
+        Ok(Self {
             target: Normalisation {
-                scale,
+                scale: 1.0 / half,
                 ..self.target
             },
             ..self
-        }
+        })
     }
 
     pub fn model(&self) -> &Normalisation {

@@ -265,18 +265,10 @@ impl<S: MeshProvider> PairGenerator<S> {
         let seeds = (self.rng.next_u64(), self.rng.next_u64());
         // Guideline 1 off: the target into [-1, 1] by its own extent before the voxels, as
         // `PairNormalisation::each_own_scale` prepares it at inference (`--no-shared-scale`).
-        let own = (!cfg.ablation.shared_scale)
-            .then(|| {
-                view.cloud
-                    .points
-                    .iter()
-                    .map(|&p| (p - centre).abs().max_element())
-                    .fold(0.0f32, f32::max)
-            })
-            .filter(|half| *half > 0.0);
-        let input = match own {
-            Some(half) => prep.with_target_scale(prep.target().scale / half),
-            None => prep,
+        let input = if cfg.ablation.shared_scale {
+            prep
+        } else {
+            prep.with_own_target_scale(&view.cloud.points)?
         };
         let fixed = prepare_fixed(
             &source,
@@ -287,11 +279,11 @@ impl<S: MeshProvider> PairGenerator<S> {
             cfg.ablation.voxelise,
         )?;
         let target_from_source = prep.to_normalised(&camera_from_model);
-        // Labels from the true correspondences, in the shared unit.
-        let shared_target: Vec<glam::Vec3> = match own {
-            Some(half) => fixed.target.points.iter().map(|&p| p * half).collect(),
-            None => fixed.target.points.clone(),
-        };
+        // Labels from the true correspondences, in the shared unit (both units are centred
+        // on the view's centroid: they differ by the ratio of the scales).
+        let to_shared = prep.target().scale / input.target().scale;
+        let shared_target: Vec<glam::Vec3> =
+            fixed.target.points.iter().map(|&p| p * to_shared).collect();
         let assignment = ground_truth_assignment(
             &fixed.source.points,
             &shared_target,
