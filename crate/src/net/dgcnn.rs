@@ -12,6 +12,7 @@ use super::config::EdgeFeatures;
 use super::host::{self, Matrix};
 use super::invariant::{CHANNELS as INVARIANT_CHANNELS, invariant_edge_features};
 use super::norm::{BatchNorm, NormConfig};
+use super::vector;
 use crate::knn::KdIndex;
 
 /// The static k-NN graph of one cloud on the host (k-d tree): `k` neighbour indices per point,
@@ -213,7 +214,7 @@ impl Dgcnn {
                 for edge in edges.chunks_exact_mut(c_out) {
                     for (v, m) in edge.iter_mut().zip(best.iter_mut()) {
                         // Comparisons, not `f32::max`: that is a libm call in wasm.
-                        *v = if *v > 0.0 { *v } else { 0.0 };
+                        *v = vector::relu(*v);
                         *m = if *v > *m { *v } else { *m };
                     }
                 }
@@ -232,8 +233,7 @@ impl Dgcnn {
             d,
         );
         self.norm5.forward_on_host(&mut z);
-        z.iter_mut()
-            .for_each(|v| *v = if *v > 0.0 { *v } else { 0.0 });
+        z.iter_mut().for_each(|v| *v = vector::relu(*v));
         Tensor::from_data(TensorData::new(z, [b, n, d]), &device)
     }
 }
@@ -307,11 +307,7 @@ mod tests {
                 .try_to_vec()
                 .unwrap();
             let tensors: Vec<f32> = net.forward_tensors(x).into_data().try_to_vec().unwrap();
-            let worst = host
-                .iter()
-                .zip(&tensors)
-                .map(|(a, b)| (a - b).abs())
-                .fold(0.0f32, f32::max);
+            let worst = crate::net::test_support::max_abs_diff(&host, &tensors);
             assert!(worst < 1e-4, "{mode:?}: max |Δ| {worst}");
             assert!(host.iter().any(|v| *v > 0.0));
         }

@@ -170,12 +170,7 @@ pub fn attention(q: Matrix, k: Matrix, v: Matrix, scale: f32, out: &mut [f32], o
     let mut start = 0;
     while start < lq {
         let rows = QUERY_BLOCK.min(lq - start);
-        let block = Matrix {
-            data: &q.data[start * q.stride..],
-            rows,
-            cols: dk,
-            stride: q.stride,
-        };
+        let block = Matrix::block(q.data, start * q.stride, rows, dk, q.stride);
         let s = &mut scores[..rows * lk];
         matmul(block, k, true, s, lk);
         let mut inv = [0.0f32; QUERY_BLOCK];

@@ -281,8 +281,8 @@ pub fn fpfh_embedding(points: Tensor<3>, radius: f32) -> Tensor<3> {
 
 /// FPFH of one cloud with outward normals; `None` where normals or FPFH cannot be computed.
 fn cloud_fpfh(points: &[Vec3], radius: f32) -> Option<Vec<f32>> {
-    let centroid = points.iter().copied().sum::<Vec3>() / points.len().max(1) as f32;
     let cloud = crate::cloud::PointCloud::new(points.to_vec());
+    let centroid = cloud.centroid()?;
     let k = FPFH_NORMAL_K.min(points.len());
     let inward = crate::prep::normals::estimate_normals(&cloud, k, centroid).ok()?;
     let outward = crate::cloud::PointCloud {

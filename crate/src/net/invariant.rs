@@ -137,15 +137,8 @@ pub fn invariant_edge_features(points: &[Vec3], graph: &[i64], k: usize) -> Vec<
 mod tests {
     use super::*;
     use crate::net::dgcnn::host_knn_graph;
+    use crate::net::test_support::max_abs_diff;
     use glam::Quat;
-
-    fn max_abs_diff(a: &[f32], b: &[f32]) -> f32 {
-        assert_eq!(a.len(), b.len());
-        a.iter()
-            .zip(b)
-            .map(|(x, y)| (x - y).abs())
-            .fold(0.0f32, f32::max)
-    }
 
     fn blob(n: usize) -> Vec<Vec3> {
         (0..n)

@@ -282,11 +282,7 @@ mod tests {
             let want: Vec<f32> = bn.forward(x).into_data().try_to_vec().unwrap();
             let mut got = data.clone();
             bn.forward_on_host(&mut got);
-            let worst = got
-                .iter()
-                .zip(&want)
-                .map(|(a, b)| (a - b).abs())
-                .fold(0.0f32, f32::max);
+            let worst = crate::net::test_support::max_abs_diff(&got, &want);
             assert!(worst < 1e-4, "{mode:?}: max |Δ| {worst}");
         }
     }

@@ -315,11 +315,7 @@ mod tests {
                     .into_data()
                     .try_to_vec()
                     .unwrap();
-                let worst = reference
-                    .iter()
-                    .zip(&fast)
-                    .map(|(a, b)| (a - b).abs())
-                    .fold(0.0f32, f32::max);
+                let worst = crate::net::test_support::max_abs_diff(&reference, &fast);
                 assert!(
                     worst < 1e-4,
                     "n {n} m {m} scale {scale} absorb {absorb_every}: {worst}"

@@ -9,6 +9,15 @@ use glam::Vec3;
 use super::{Bpnet, BpnetConfig, NetSize, weights};
 
 pub const WEIGHTS: &[u8] = include_bytes!("fixtures/tiny.rrw");
+
+/// The largest `|a[i] − b[i]|` of two equally long value lists.
+pub fn max_abs_diff(a: &[f32], b: &[f32]) -> f32 {
+    assert_eq!(a.len(), b.len(), "value lists of different lengths");
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0f32, f32::max)
+}
 pub const EXPECTED: &str = include_str!("fixtures/tiny_forward.json");
 
 pub fn tiny_config() -> BpnetConfig {

@@ -299,11 +299,7 @@ mod tests {
                 .into_data()
                 .try_to_vec()
                 .unwrap();
-            let worst = host
-                .iter()
-                .zip(&fused)
-                .map(|(a, b)| (a - b).abs())
-                .fold(0.0f32, f32::max);
+            let worst = crate::net::test_support::max_abs_diff(&host, &fused);
             assert!(worst < 1e-5, "{heads} heads: max |Δ| {worst}");
         }
     }

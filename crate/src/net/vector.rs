@@ -103,6 +103,12 @@ pub fn dot(a: &[f32], b: &[f32]) -> f32 {
     acc.iter().sum::<f32>() + tail
 }
 
+/// `max(x, 0)` by a comparison (NaN → 0), not `f32::max`, which is a libm call in wasm.
+#[inline(always)]
+pub fn relu(x: f32) -> f32 {
+    if x > 0.0 { x } else { 0.0 }
+}
+
 /// `xs[i] *= a`.
 pub fn scale(xs: &mut [f32], a: f32) {
     for x in xs {
@@ -177,5 +183,9 @@ mod tests {
             );
         }
         assert_eq!(max(&[f32::NAN, 1.0, -2.0]), 1.0);
+        assert_eq!(
+            [relu(-1.0), relu(2.5), relu(0.0), relu(f32::NAN)],
+            [0.0, 2.5, 0.0, 0.0]
+        );
     }
 }

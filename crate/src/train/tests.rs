@@ -5,7 +5,7 @@ use glam::Vec3;
 
 use super::*;
 use crate::mesh::Mesh;
-use crate::net::test_support::{ready, tiny_config};
+use crate::net::test_support::{max_abs_diff, ready, tiny_config};
 use crate::net::{cpu, weights};
 use crate::synth::{PairConfig, PairGenerator};
 use run::RunConfig;
@@ -48,14 +48,6 @@ fn params(t: &Trainer) -> Vec<f32> {
     v.0
 }
 
-fn max_diff(a: &[f32], b: &[f32]) -> f32 {
-    assert_eq!(a.len(), b.len());
-    a.iter()
-        .zip(b)
-        .map(|(x, y)| (x - y).abs())
-        .fold(0.0, f32::max)
-}
-
 #[test]
 fn data_parallel_steps_equal_the_same_parts_one_after_the_other() {
     let workers = OptimConfig {
@@ -72,7 +64,7 @@ fn data_parallel_steps_equal_the_same_parts_one_after_the_other() {
         let sb = b.step_parts(&bb, false).unwrap();
         assert_eq!(sa, sb, "threads do not change the step");
     }
-    assert_eq!(max_diff(&params(&a), &params(&b)), 0.0);
+    assert_eq!(max_abs_diff(&params(&a), &params(&b)), 0.0);
 
     // The loss is the share-weighted sum of the parts' losses: here the mean of two halves,
     // each measured alone by a one-worker trainer with the same weights.
@@ -176,7 +168,7 @@ fn idam_training_fits_one_batch_and_needs_its_head() {
 fn the_asynchronous_step_equals_the_synchronous_one() {
     let (mut a, mut b) = twins();
     let start = params(&a);
-    assert_eq!(max_diff(&start, &params(&b)), 0.0);
+    assert_eq!(max_abs_diff(&start, &params(&b)), 0.0);
     let (mut da, mut db) = (pairs(3), pairs(3));
     for _ in 0..2 {
         let (ba, bb) = (da.next_batch(2).unwrap(), db.next_batch(2).unwrap());
@@ -186,11 +178,11 @@ fn the_asynchronous_step_equals_the_synchronous_one() {
     }
     assert_eq!(a.iteration, 2);
     assert!(
-        max_diff(&start, &params(&a)) > 0.0,
+        max_abs_diff(&start, &params(&a)) > 0.0,
         "the steps changed the weights"
     );
     assert_eq!(
-        max_diff(&params(&a), &params(&b)),
+        max_abs_diff(&params(&a), &params(&b)),
         0.0,
         "and changed them alike"
     );
@@ -209,7 +201,7 @@ fn a_checkpoint_resumes_with_the_same_weights_and_optimiser_state() {
     assert_eq!((state.iteration, state.elapsed_s), (1, 1.5));
     assert_eq!((resumed.iteration, resumed.config), (1, OPTIM));
     assert_eq!(
-        max_diff(&params(&resumed), &before),
+        max_abs_diff(&params(&resumed), &before),
         0.0,
         "the weights come back"
     );
@@ -227,10 +219,10 @@ fn a_checkpoint_resumes_with_the_same_weights_and_optimiser_state() {
     );
     let after = params(&straight);
     assert!(
-        max_diff(&after, &before) > 0.0,
+        max_abs_diff(&after, &before) > 0.0,
         "the step changed the weights"
     );
-    let worst = max_diff(&after, &params(&resumed));
+    let worst = max_abs_diff(&after, &params(&resumed));
     assert!(
         worst <= 1e-6,
         "parameters differ by {worst} after the resumed step"
@@ -241,7 +233,7 @@ fn a_checkpoint_resumes_with_the_same_weights_and_optimiser_state() {
         .init();
     fresh_twin.step_on(&batch).unwrap();
     assert!(
-        max_diff(&params(&fresh_twin), &after) > 1e-6,
+        max_abs_diff(&params(&fresh_twin), &after) > 1e-6,
         "a fresh optimiser steps differently (so the resumed state mattered)"
     );
     // A corrupted optimiser state is an error naming the file, not a fresh optimiser.
@@ -290,7 +282,7 @@ fn a_save_interrupted_before_its_state_file_leaves_the_previous_checkpoint_whole
     // Killed after state.json's temporary file but before its rename: the same.
     std::fs::write(dir.join("state.tmp"), b"{\"iteration\": 3").unwrap();
     assert_eq!(Checkpoint::read(&dir).unwrap().unwrap().iteration, 2);
-    assert!(max_diff(&params(&resumed), &first) > 0.0);
+    assert!(max_abs_diff(&params(&resumed), &first) > 0.0);
     // A checkpoint of the earlier layout (unnumbered files, no generation) still resumes.
     let legacy = dir.join("legacy");
     std::fs::create_dir_all(&legacy).unwrap();
@@ -300,7 +292,7 @@ fn a_save_interrupted_before_its_state_file_leaves_the_previous_checkpoint_whole
     old.as_object_mut().unwrap().remove("generation");
     std::fs::write(legacy.join("state.json"), old.to_string()).unwrap();
     let (back, _) = Checkpoint::resume(&legacy, &cpu()).unwrap();
-    assert_eq!(max_diff(&params(&back), &params(&resumed)), 0.0);
+    assert_eq!(max_abs_diff(&params(&back), &params(&resumed)), 0.0);
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -403,9 +395,9 @@ fn twenty_iterations_stopped_and_resumed_for_twenty_equal_forty_straight() {
         let (nb, _) = weights::from_bytes(&wb, None, &cpu()).unwrap();
         let (pa, pb) = (Collect::of(&na), Collect::of(&nb));
         assert!(
-            max_diff(&pa, &pb) <= 1e-5,
+            max_abs_diff(&pa, &pb) <= 1e-5,
             "final weights differ by {}",
-            max_diff(&pa, &pb)
+            max_abs_diff(&pa, &pb)
         );
         let _ = std::fs::remove_dir_all(&base);
     }

@@ -3,7 +3,7 @@ use glam::{Mat3, Quat, Vec3};
 
 use super::*;
 use crate::net::prnet::identity;
-use crate::net::test_support::{tiny_idam, wavy_cloud as cloud};
+use crate::net::test_support::{max_abs_diff, tiny_idam, wavy_cloud as cloud};
 use crate::net::{Bpnet, BpnetConfig, ConfigError, EdgeFeatures, NetInput};
 
 fn values<const D: usize>(t: Tensor<D>) -> Vec<f32> {
@@ -23,11 +23,7 @@ fn the_gnn_embedding_has_its_width_and_ignores_translations() {
     assert_eq!(a.dims(), [1, 30, 16]);
     // Every layer reads differences of its input: the embedding is translation-invariant.
     let (a, b) = (values(a), values(b));
-    let worst = a
-        .iter()
-        .zip(&b)
-        .map(|(x, y)| (x - y).abs())
-        .fold(0.0, f32::max);
+    let worst = max_abs_diff(&a, &b);
     assert!(worst < 1e-3, "max |Δ| {worst}");
 }
 
@@ -269,11 +265,7 @@ fn the_fpfh_embedding_is_fpfh_of_outward_normals_and_ignores_a_rigid_motion() {
         let total: f32 = f.iter().sum();
         assert!((total - 1.0).abs() < 1e-3, "{total}");
     }
-    let worst = a
-        .iter()
-        .zip(&b)
-        .map(|(x, y)| (x - y).abs())
-        .fold(0.0f32, f32::max);
+    let worst = max_abs_diff(&a, &b);
     assert!(worst < 1e-3, "max |Δ| {worst} under a rigid motion");
     // A cloud too small for normals gives zeros, not an error.
     let two = crate::net::host::values(fpfh_embedding(tensor(&pts[..2]), radius));
