@@ -28,7 +28,7 @@ mod solve;
 #[cfg(all(test, not(target_arch = "wasm32")))]
 mod tests;
 
-use glam::{DMat3, DVec3, Vec3};
+use glam::{DMat3, DVec3, Vec3, Vec4};
 
 use crate::cloud::PointCloud;
 use crate::knn::{KdIndex, RadiusGrid};
@@ -98,14 +98,14 @@ pub fn icp_with_index(
     let mut rotation = init.rotation.as_dmat3();
     let mut translation = init.translation.as_dvec3();
     let mut pairs = Correspondences::with_capacity(source.len());
-    let mut anchors = Anchors::new(source.len());
+    let mut lists = Lists::new(source.len());
     let mut stats = correspond(
         (source, target),
         &nearest,
         (rotation, translation),
         d,
         &mut pairs,
-        &mut anchors,
+        &mut lists,
     );
     let (mut iterations, mut converged) = (0, false);
     while iterations < opts.max_iterations {
@@ -123,7 +123,7 @@ pub fn icp_with_index(
             (rotation, translation),
             d,
             &mut pairs,
-            &mut anchors,
+            &mut lists,
         );
         let d_fit = (next.fitness - stats.fitness).abs();
         let d_rmse = (next.inlier_rmse - stats.inlier_rmse).abs();
@@ -146,80 +146,126 @@ pub fn icp_with_index(
 }
 
 /// The nearest target point within the correspondence distance: the grid's answer when
-/// there is a grid (proven unchanged from the previous one where the point has barely
-/// moved, see [`Anchors`]), else the k-d tree's nearest point (the caller applies the
-/// distance).
+/// there is a grid (from the point's neighbour list while it provably holds the answer, see
+/// [`Lists`]), else the k-d tree's nearest point (the caller applies the distance).
 struct Nearest<'a> {
     grid: Option<&'a RadiusGrid>,
     tree: &'a KdIndex,
 }
 
-/// Per source point: where its last full grid query was made, the nearest target point found
-/// there ([`Anchors::NONE`] without one within the distance) and `others`, a lower bound on
-/// the distance of every other target point from that position
-/// ([`RadiusGrid::nearest_within_and_margin`]; of every target point when none was within the
-/// distance). Once the point has moved by `δ` from its anchor, every other target point is at
-/// least `others − δ` away, so while its old nearest point is closer than that (with a
-/// relative margin of [`REUSE_MARGIN`] for rounding) it is still the nearest, and while
-/// `others − δ` exceeds the distance a point without a match still has none — the same
-/// answers as new queries, without them. Near convergence almost every point is settled
-/// this way (ICP on the LM-O case: 0.55× the time of querying every point).
-struct Anchors {
+/// A neighbour list per source point (the Verlet lists of molecular dynamics): where its last
+/// grid scan was made (`at`), the target points found near there
+/// ([`RadiusGrid::shell`]: every point closer than `reach`, at most [`LIST_CAP`]) — while
+/// the point stays close to `at`, its nearest target point is in the list and a scan of a
+/// few points replaces the grid's. With `δ` the distance moved and `m` the nearest listed
+/// point's distance, any target point within `min(m, radius)` of the point now lies within
+/// `min(m, radius) + δ` of `at`; while that is less than `reach` (with a relative margin of
+/// [`REUSE_MARGIN`] for rounding) the list holds the answer, ties included — the same
+/// answers as new queries. ICP on the LM-O case (2,382 source points, 30 iterations) scans
+/// the grid 10,327 times for 73,935 queries (27,295 when only the nearest point was kept);
+/// the list scans are four-lane vector code without branches.
+struct Lists {
     at: Vec<Vec3>,
-    nearest: Vec<u32>,
-    others: Vec<f32>,
+    reach: Vec<f32>,
+    /// The listed points by coordinate (x, y, z rows, for the vector unit) and their
+    /// indices; unused slots at infinity with index `u32::MAX`, so every list is scanned in
+    /// full, without branches.
+    points: Vec<[[Vec4; LANES]; 3]>,
+    indices: Vec<[u32; LIST_CAP]>,
+    scratch: Vec<(f32, u32)>,
 }
 
 /// Relative safety margin of the reuse test: far above f32 rounding of the distances.
 const REUSE_MARGIN: f32 = 1e-4;
+/// The most target points a list holds: two 4-lane vectors per coordinate.
+const LIST_CAP: usize = 8;
+const LANES: usize = LIST_CAP / 4;
+/// How far past the nearest point a list reaches, as a share of the correspondence
+/// distance (the scan reaches `nearest + 2 · skin` or `radius + skin`).
+const LIST_SKIN: f32 = 0.15;
 
-impl Anchors {
-    const NONE: u32 = u32::MAX;
-
+impl Lists {
     fn new(n: usize) -> Self {
-        Anchors {
+        Lists {
             at: vec![Vec3::ZERO; n],
-            nearest: vec![Self::NONE; n],
-            others: vec![0.0; n],
+            reach: vec![0.0; n],
+            points: vec![[[Vec4::INFINITY; LANES]; 3]; n],
+            indices: vec![[u32::MAX; LIST_CAP]; n],
+            scratch: Vec::with_capacity(64),
+        }
+    }
+
+    /// The least `(squared distance, index)` from `p` over list `k` — the grid's tie rule
+    /// (`(∞, u32::MAX)` for an empty list).
+    #[inline(always)]
+    fn nearest(&self, k: usize, p: Vec3) -> (f32, u32) {
+        let (Some([xs, ys, zs]), Some(indices)) = (self.points.get(k), self.indices.get(k)) else {
+            return (f32::INFINITY, u32::MAX);
+        };
+        let (px, py, pz) = (Vec4::splat(p.x), Vec4::splat(p.y), Vec4::splat(p.z));
+        let d: [Vec4; LANES] = std::array::from_fn(|j| {
+            let (dx, dy, dz) = (xs[j] - px, ys[j] - py, zs[j] - pz);
+            dx * dx + dy * dy + dz * dz
+        });
+        let best_d = d[1..].iter().fold(d[0], |m, v| m.min(*v)).min_element();
+        // The lowest index at that distance (one lane but for exact ties).
+        let mut best_i = u32::MAX;
+        for (j, v) in d.iter().enumerate() {
+            let mut mask = v.cmpeq(Vec4::splat(best_d)).bitmask();
+            while mask != 0 {
+                let lane = mask.trailing_zeros() as usize;
+                best_i = best_i.min(indices[4 * j + lane]);
+                mask &= mask - 1;
+            }
+        }
+        (best_d, best_i)
+    }
+
+    /// Makes list `k` the grid's shell around `p` (in `scratch`).
+    fn refill(&mut self, k: usize, p: Vec3, reach: f32, targets: &[Vec3]) {
+        self.at[k] = p;
+        self.reach[k] = reach;
+        let (points, indices) = (&mut self.points[k], &mut self.indices[k]);
+        *points = [[Vec4::INFINITY; LANES]; 3];
+        *indices = [u32::MAX; LIST_CAP];
+        for (j, &(_, i)) in self.scratch.iter().enumerate().take(LIST_CAP) {
+            if let Some(q) = targets.get(i as usize) {
+                let (v, lane) = (j / 4, j % 4);
+                (points[0][v][lane], points[1][v][lane], points[2][v][lane]) = (q.x, q.y, q.z);
+                indices[j] = i;
+            }
         }
     }
 }
 
 impl Nearest<'_> {
-    /// The nearest target point to `p`, source point `k` at `p` now.
+    /// The nearest target point to `p` within the grid's radius (any distance from the k-d
+    /// tree), source point `k` at `p` now.
     fn query(
         &self,
         k: usize,
         p: Vec3,
         targets: &[Vec3],
-        anchors: &mut Anchors,
+        lists: &mut Lists,
     ) -> Option<crate::knn::Neighbour> {
         let Some(grid) = self.grid else {
             return self.tree.nearest(p);
         };
-        let i = anchors.nearest[k];
-        let moved = (p - anchors.at[k]).length();
-        match targets.get(i as usize) {
-            Some(q) => {
-                let d_sq = (*q - p).length_squared();
-                if (d_sq.sqrt() + moved) * (1.0 + REUSE_MARGIN) < anchors.others[k] {
-                    return Some(crate::knn::Neighbour {
-                        index: i as usize,
-                        distance_sq: d_sq,
-                    });
-                }
-            }
-            // Nothing was within the radius, and nothing can have come within it yet.
-            None if (grid.radius() + moved) * (1.0 + REUSE_MARGIN) < anchors.others[k] => {
-                return None;
-            }
-            None => {}
+        let r = grid.radius();
+        let within = |(d, i): (f32, u32)| {
+            (d <= r * r).then_some(crate::knn::Neighbour {
+                index: i as usize,
+                distance_sq: d,
+            })
+        };
+        let moved = (p - lists.at[k]).length();
+        let best = lists.nearest(k, p);
+        if (best.0.sqrt().min(r) + moved) * (1.0 + REUSE_MARGIN) < lists.reach[k] {
+            return within(best);
         }
-        let (found, others_sq) = grid.nearest_within_and_margin(p);
-        anchors.at[k] = p;
-        anchors.nearest[k] = found.map_or(Anchors::NONE, |n| n.index as u32);
-        anchors.others[k] = others_sq.sqrt();
-        found
+        let reach = grid.shell(p, LIST_SKIN * r, LIST_CAP, &mut lists.scratch);
+        lists.refill(k, p, reach, targets);
+        within(lists.nearest(k, p))
     }
 }
 
@@ -231,7 +277,7 @@ fn correspond(
     (r, t): (DMat3, DVec3),
     max_distance: f32,
     pairs: &mut Correspondences,
-    anchors: &mut Anchors,
+    lists: &mut Lists,
 ) -> InlierStats {
     pairs.clear();
     let (r32, t32) = (r.as_mat3(), t.as_vec3());
@@ -239,7 +285,7 @@ fn correspond(
     let mut sum_sq = 0f64;
     for (k, &p) in source.points.iter().enumerate() {
         let moved: Vec3 = r32 * p + t32;
-        if let Some(n) = index.query(k, moved, &target.points, anchors)
+        if let Some(n) = index.query(k, moved, &target.points, lists)
             && n.distance_sq <= max_sq
             && let Some(&q) = target.points.get(n.index)
         {

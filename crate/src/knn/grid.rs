@@ -5,10 +5,9 @@
 //! of a query lies in the 3 × 3 × 3 cells around the query's cell, so scanning those cells
 //! answers exactly what the k-d tree answers (the nearest point, kept when within `r`), with
 //! no tree descent: the points are sorted by cell (a counting sort), each cell is a range of
-//! that array, and a query outside the grid's box returns at once. A caller can also ask for a
-//! lower bound on every other point's distance ([`RadiusGrid::nearest_within_and_margin`]:
-//! ICP's query, which lets it reuse an answer while the query point provably has the same
-//! nearest point). (Cells of edge r / 2, scanning up to 5 × 5 × 5 of them, were tried: 1.7×
+//! that array, and a query outside the grid's box returns at once. ICP asks instead for the
+//! shell around a query ([`RadiusGrid::shell`]: every point a little farther than the
+//! nearest), its neighbour list for the next iterations while the point stays close. (Cells of edge r / 2, scanning up to 5 × 5 × 5 of them, were tried: 1.7×
 //! slower on the LM-O ICP case — a quarter of the model's points have no neighbour within r
 //! and pay for every row.) small_gicp and KISS-ICP use voxel maps for the same reason (theirs
 //! are approximate; this one is exact).
@@ -144,41 +143,33 @@ impl RadiusGrid {
     /// The nearest point to `query` within the grid's radius (inclusive), with its index in
     /// the slice the grid was built from; among equally near points the lowest index.
     pub fn nearest_within(&self, query: Vec3) -> Option<Neighbour> {
-        self.scan(query, false).0
+        self.scan(query)
     }
 
-    /// The nearest point within the radius (as [`RadiusGrid::nearest_within`]) and a lower
-    /// bound on the squared distance from `query` of every other point (of every point when
-    /// none is within the radius): the least of the other scanned points' distances, the
-    /// bounds of the cells the scan skipped, and the distance to the edge of the 3 × 3 × 3
-    /// block of cells scanned — at least the squared radius when nothing else is within it.
-    /// ICP uses the gap between the two to prove, as a query point moves, that its answer
-    /// has not changed.
-    pub fn nearest_within_and_margin(&self, query: Vec3) -> (Option<Neighbour>, f32) {
-        self.scan(query, true)
-    }
-
-    /// The scan behind both queries; `second`: also track the second nearest, pruning the
-    /// cells against it instead of against the nearest.
-    fn scan(&self, query: Vec3, second: bool) -> (Option<Neighbour>, f32) {
-        let r_sq = self.radius * self.radius;
+    /// Every point near `query` — for a neighbour list that answers later queries from
+    /// close by: fills `out` with `(squared distance, index)` of (at least) every point
+    /// closer than the returned `reach`, at most `cap` of them, and returns `reach`. The
+    /// scan reaches `b + 2·skin` or `radius + skin`, whichever is less (`b`: the nearest
+    /// point's distance), cut to the edge of the scanned 3 × 3 × 3 block and, when more
+    /// than `cap` points are that near, to the distance of the first one left out. So a
+    /// query point `δ` away from `query` whose nearest point within the radius is no
+    /// farther than `m` has that point in `out` when `m + δ < reach`. `reach` is 0 for a
+    /// query that is not finite.
+    pub fn shell(&self, query: Vec3, skin: f32, cap: usize, out: &mut Vec<(f32, u32)>) -> f32 {
+        out.clear();
         if !query.is_finite() {
-            return (None, 0.0);
+            return 0.0;
         }
-        // Lower bound of the points outside the scanned block (squared), and of the cells
-        // skipped inside it.
-        let mut outside = f32::INFINITY;
+        let r = self.radius;
         let edge = 1.0 / self.inv_cell;
         let rel = ((query - self.origin) * self.inv_cell).to_array();
         let cell = self.cell_coords(query);
-        // Per axis and offset −1 / 0 / +1: the neighbouring cell's index, if inside the grid,
-        // and the squared distance from the query to that cell's slab (a lower bound of the
-        // distance to any point in it).
+        let mut outside = f32::INFINITY;
         let mut slabs = [[None::<(usize, f32)>; 3]; 3];
         for a in 0..3 {
             let (ci, n) = (cell[a], self.dims[a] as i64);
             if ci < -1 || ci > n {
-                return (None, r_sq); // no cell within one edge
+                return r; // no cell within one edge
             }
             let f = rel[a] - ci as f32;
             let gaps = [(f * edge).powi(2), 0.0, ((1.0 - f) * edge).powi(2)];
@@ -188,12 +179,11 @@ impl RadiusGrid {
                 slabs[a][k] = (0..n).contains(&c).then_some((c as usize, gaps[k]));
             }
         }
-        // `best_i == u32::MAX`: nothing found yet, so a point at exactly the radius is taken
-        // (the radius is inclusive); afterwards equal distances go to the lower index. The
-        // query's own row first, then only the rows and cells that can still hold a point no
-        // farther than the bound (the best so far, or the second best when it is tracked).
-        let (mut best_sq, mut best_i) = (r_sq, u32::MAX);
-        let mut second_sq = f32::INFINITY;
+        // The bound only shrinks as nearer points turn up, so a point or cell beyond it when
+        // visited is beyond the final one too.
+        let bound_for = |best_sq: f32| (best_sq.sqrt() + 2.0 * skin).min(r + skin).powi(2);
+        let mut best_sq = f32::INFINITY;
+        let mut bound = bound_for(best_sq);
         for kz in [1, 0, 2] {
             let Some((z, gz)) = slabs[2][kz] else {
                 continue;
@@ -203,7 +193,6 @@ impl RadiusGrid {
                     continue;
                 };
                 let row = gz + gy;
-                let bound = if second { second_sq.min(r_sq) } else { best_sq };
                 let mut xs = slabs[0]
                     .iter()
                     .flatten()
@@ -217,28 +206,88 @@ impl RadiusGrid {
                     .map(|&(x, _)| x);
                 let Some(x0) = xs.next() else { continue };
                 let x1 = xs.last().unwrap_or(x0);
+                let (a, b) = (self.flat(x0, y, z), self.flat(x1, y, z));
+                let (s, e) = (self.starts[a] as usize, self.starts[b + 1] as usize);
+                for (p, &i) in self.points[s..e].iter().zip(&self.indices[s..e]) {
+                    let d = (*p - query).length_squared();
+                    if d <= bound {
+                        out.push((d, i));
+                        if d < best_sq {
+                            best_sq = d;
+                            bound = bound_for(best_sq);
+                        }
+                    }
+                }
+            }
+        }
+        let mut reach_sq = bound.min(outside);
+        if out.len() > cap {
+            // The `cap` nearest first; the next one bounds the rest.
+            out.select_nth_unstable_by(cap, |a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+            reach_sq = reach_sq.min(out[cap].0);
+            out.truncate(cap);
+        }
+        reach_sq.sqrt()
+    }
+
+    /// The scan behind [`RadiusGrid::nearest_within`]: the query's own row of cells first,
+    /// then only the rows and cells that can still hold a point no farther than the best so
+    /// far.
+    fn scan(&self, query: Vec3) -> Option<Neighbour> {
+        if !query.is_finite() {
+            return None;
+        }
+        let rel = ((query - self.origin) * self.inv_cell).to_array();
+        let cell = self.cell_coords(query);
+        let edge = 1.0 / self.inv_cell;
+        let mut slabs = [[None::<(usize, f32)>; 3]; 3];
+        for a in 0..3 {
+            let (ci, n) = (cell[a], self.dims[a] as i64);
+            if ci < -1 || ci > n {
+                return None; // no cell within one edge
+            }
+            let f = rel[a] - ci as f32;
+            let gaps = [(f * edge).powi(2), 0.0, ((1.0 - f) * edge).powi(2)];
+            for (k, o) in [-1i64, 0, 1].into_iter().enumerate() {
+                let c = ci + o;
+                slabs[a][k] = (0..n).contains(&c).then_some((c as usize, gaps[k]));
+            }
+        }
+        // `best_i == u32::MAX`: nothing found yet, so a point at exactly the radius is taken
+        // (the radius is inclusive); afterwards equal distances go to the lower index.
+        let (mut best_sq, mut best_i) = (self.radius * self.radius, u32::MAX);
+        for kz in [1, 0, 2] {
+            let Some((z, gz)) = slabs[2][kz] else {
+                continue;
+            };
+            for ky in [1, 0, 2] {
+                let Some((y, gy)) = slabs[1][ky] else {
+                    continue;
+                };
+                let row = gz + gy;
+                let mut xs = slabs[0]
+                    .iter()
+                    .flatten()
+                    .filter(|(_, gx)| row + gx <= best_sq)
+                    .map(|&(x, _)| x);
+                let Some(x0) = xs.next() else { continue };
+                let x1 = xs.last().unwrap_or(x0);
                 // The row's cells x0..=x1 are one contiguous range of the sorted points.
                 let (a, b) = (self.flat(x0, y, z), self.flat(x1, y, z));
                 let (s, e) = (self.starts[a] as usize, self.starts[b + 1] as usize);
                 for (p, &i) in self.points[s..e].iter().zip(&self.indices[s..e]) {
                     let d = (*p - query).length_squared();
                     if d < best_sq || (d == best_sq && i < best_i) {
-                        if best_i != u32::MAX {
-                            second_sq = second_sq.min(best_sq);
-                        }
                         best_sq = d;
                         best_i = i;
-                    } else if second {
-                        second_sq = second_sq.min(d);
                     }
                 }
             }
         }
-        let best = (best_i != u32::MAX).then_some(Neighbour {
+        (best_i != u32::MAX).then_some(Neighbour {
             index: best_i as usize,
             distance_sq: best_sq,
-        });
-        (best, second_sq.min(outside))
+        })
     }
 }
 

@@ -233,7 +233,7 @@ fn kernel_weights() {
 #[test]
 fn reused_answers_equal_fresh_queries_along_a_path() {
     // Source points drift in small, uneven steps (as ICP's transforms do); at every step the
-    // anchored answer is the grid's (and the k-d tree's within the distance) for every point.
+    // listed answer is the grid's (and the k-d tree's within the distance) for every point.
     let target = voxel_downsample(&fragment(), 0.05).unwrap();
     let d = 0.12;
     let grid = RadiusGrid::build(&target.points, d).unwrap();
@@ -248,7 +248,7 @@ fn reused_answers_equal_fresh_queries_along_a_path() {
         .step_by(3)
         .map(|p| *p + Vec3::new(0.03, -0.02, 0.01))
         .collect();
-    let mut anchors = Anchors::new(source.len());
+    let mut lists = Lists::new(source.len());
     let centre = source.iter().copied().sum::<Vec3>() / source.len() as f32;
     let mut reused = 0;
     for step in 0..25 {
@@ -260,9 +260,9 @@ fn reused_answers_equal_fresh_queries_along_a_path() {
         );
         for (k, &p) in source.iter().enumerate() {
             let moved = motion.apply_point(p);
-            let before = anchors.at[k];
-            let got = nearest.query(k, moved, &target.points, &mut anchors);
-            reused += usize::from(anchors.at[k] == before && step > 0);
+            let before = lists.at[k];
+            let got = nearest.query(k, moved, &target.points, &mut lists);
+            reused += usize::from(lists.at[k] == before && step > 0);
             let want = tree.nearest(moved).filter(|n| n.distance_sq <= d * d);
             assert_eq!(
                 got.filter(|n| n.distance_sq <= d * d).map(|n| n.index),
@@ -273,6 +273,6 @@ fn reused_answers_equal_fresh_queries_along_a_path() {
     }
     assert!(
         reused > source.len() * 5,
-        "the anchors settle most queries ({reused})"
+        "the lists settle most queries ({reused})"
     );
 }

@@ -71,30 +71,43 @@ fn refuses_what_it_cannot_grid() {
 }
 
 #[test]
-fn the_margin_bounds_every_other_point_and_the_answer_is_unchanged() {
-    let points = cloud(2_500, 6, 1.0);
-    for radius in [0.04, 0.15, 0.5] {
+fn the_shell_holds_every_point_closer_than_its_reach() {
+    let points = cloud(2_500, 8, 1.0);
+    for (radius, skin, cap) in [(0.04, 0.006, 12), (0.15, 0.02, 12), (0.5, 0.1, 4)] {
         let grid = RadiusGrid::build(&points, radius).unwrap();
-        for q in cloud(300, 7, 1.3) {
-            let (got, others_sq) = grid.nearest_within_and_margin(q);
-            let want = grid.nearest_within(q);
-            assert_eq!(
-                got.map(|n| n.index),
-                want.map(|n| n.index),
-                "r {radius} q {q}"
-            );
-            assert_eq!(got.map(|n| n.distance_sq), want.map(|n| n.distance_sq));
-            assert!(others_sq >= radius * radius * (1.0 - 1e-6) || got.is_some());
+        let mut out = Vec::new();
+        let mut listed = 0;
+        for q in cloud(300, 9, 1.3) {
+            let reach = grid.shell(q, skin, cap, &mut out);
+            assert!(out.len() <= cap);
+            assert!(reach <= radius + skin + 1e-6, "reach {reach}");
             for (i, p) in points.iter().enumerate() {
-                if got.is_some_and(|n| n.index == i) {
-                    continue;
-                }
                 let d = (*p - q).length_squared();
-                assert!(
-                    d >= others_sq,
-                    "r {radius} q {q}: point {i} at {d} < bound {others_sq}"
-                );
+                let entry = out.iter().find(|(_, j)| *j as usize == i);
+                if d.sqrt() < reach {
+                    assert_eq!(
+                        entry.map(|e| e.0),
+                        Some(d),
+                        "point {i} at {d} within {reach}"
+                    );
+                }
             }
+            // The nearest point within the radius is the list's nearest (when the list
+            // reaches past it), as the grid answers.
+            let want = grid.nearest_within(q);
+            if let Some(n) = want.filter(|n| n.distance_sq.sqrt() < reach) {
+                let best = out
+                    .iter()
+                    .min_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)))
+                    .unwrap();
+                assert_eq!((best.1 as usize, best.0), (n.index, n.distance_sq));
+            }
+            listed += out.len();
         }
+        assert!(listed > 0, "some query lists a point (r {radius})");
     }
+    let grid = RadiusGrid::build(&points, 0.1).unwrap();
+    let mut out = vec![(1.0, 1)];
+    assert_eq!(grid.shell(Vec3::splat(f32::NAN), 0.01, 8, &mut out), 0.0);
+    assert!(out.is_empty());
 }
