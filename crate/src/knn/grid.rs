@@ -7,9 +7,9 @@
 //! no tree descent: the points are sorted by cell (a counting sort), each cell is a range of
 //! that array, and a query outside the grid's box returns at once. ICP asks instead for the
 //! shell around a query ([`RadiusGrid::shell`]: every point a little farther than the
-//! nearest), its neighbour list for the next iterations while the point stays close. (Cells of edge r / 2, scanning up to 5 × 5 × 5 of them, were tried: 1.7×
-//! slower on the LM-O ICP case — a quarter of the model's points have no neighbour within r
-//! and pay for every row.) small_gicp and KISS-ICP use voxel maps for the same reason (theirs
+//! nearest), its neighbour list for the next iterations while the point stays close. (Cells
+//! of edge r / 2, scanning up to 5 × 5 × 5 of them, were tried: 1.7× slower on the LM-O ICP
+//! case — a quarter of the model's points have no neighbour within r and pay for every row.) small_gicp and KISS-ICP use voxel maps for the same reason (theirs
 //! are approximate; this one is exact).
 //!
 //! The grid is dense over the points' bounding box, so it is only built when that box holds
@@ -161,65 +161,27 @@ impl RadiusGrid {
             return 0.0;
         }
         let r = self.radius;
-        let edge = 1.0 / self.inv_cell;
-        let rel = ((query - self.origin) * self.inv_cell).to_array();
-        let cell = self.cell_coords(query);
-        let mut outside = f32::INFINITY;
-        let mut slabs = [[None::<(usize, f32)>; 3]; 3];
-        for a in 0..3 {
-            let (ci, n) = (cell[a], self.dims[a] as i64);
-            if ci < -1 || ci > n {
-                return r; // no cell within one edge
-            }
-            let f = rel[a] - ci as f32;
-            let gaps = [(f * edge).powi(2), 0.0, ((1.0 - f) * edge).powi(2)];
-            outside = outside.min(((f + 1.0) * edge).powi(2).min(((2.0 - f) * edge).powi(2)));
-            for (k, o) in [-1i64, 0, 1].into_iter().enumerate() {
-                let c = ci + o;
-                slabs[a][k] = (0..n).contains(&c).then_some((c as usize, gaps[k]));
-            }
-        }
         // The bound only shrinks as nearer points turn up, so a point or cell beyond it when
         // visited is beyond the final one too.
         let bound_for = |best_sq: f32| (best_sq.sqrt() + 2.0 * skin).min(r + skin).powi(2);
-        let mut best_sq = f32::INFINITY;
-        let mut bound = bound_for(best_sq);
-        for kz in [1, 0, 2] {
-            let Some((z, gz)) = slabs[2][kz] else {
-                continue;
-            };
-            for ky in [1, 0, 2] {
-                let Some((y, gy)) = slabs[1][ky] else {
-                    continue;
-                };
-                let row = gz + gy;
-                let mut xs = slabs[0]
-                    .iter()
-                    .flatten()
-                    .filter(|(_, gx)| {
-                        let keep = row + gx <= bound;
-                        if !keep {
-                            outside = outside.min(row + gx);
-                        }
-                        keep
-                    })
-                    .map(|&(x, _)| x);
-                let Some(x0) = xs.next() else { continue };
-                let x1 = xs.last().unwrap_or(x0);
-                let (a, b) = (self.flat(x0, y, z), self.flat(x1, y, z));
-                let (s, e) = (self.starts[a] as usize, self.starts[b + 1] as usize);
-                for (p, &i) in self.points[s..e].iter().zip(&self.indices[s..e]) {
-                    let d = (*p - query).length_squared();
-                    if d <= bound {
-                        out.push((d, i));
-                        if d < best_sq {
-                            best_sq = d;
-                            bound = bound_for(best_sq);
-                        }
+        let mut state = (f32::INFINITY, bound_for(f32::INFINITY), out);
+        let Some(outside) = self.scan_block(
+            query,
+            &mut state,
+            |s| s.1,
+            |s, d, i| {
+                if d <= s.1 {
+                    s.2.push((d, i));
+                    if d < s.0 {
+                        s.0 = d;
+                        s.1 = bound_for(d);
                     }
                 }
-            }
-        }
+            },
+        ) else {
+            return r; // no cell within one edge
+        };
+        let (_, bound, out) = state;
         let mut reach_sq = bound.min(outside);
         if out.len() > cap {
             // The `cap` nearest first; the next one bounds the rest.
@@ -230,32 +192,65 @@ impl RadiusGrid {
         reach_sq.sqrt()
     }
 
-    /// The scan behind [`RadiusGrid::nearest_within`]: the query's own row of cells first,
-    /// then only the rows and cells that can still hold a point no farther than the best so
-    /// far.
+    /// The scan behind [`RadiusGrid::nearest_within`]. `best_i == u32::MAX`: nothing found
+    /// yet, so a point at exactly the radius is taken (the radius is inclusive); afterwards
+    /// equal distances go to the lower index.
     fn scan(&self, query: Vec3) -> Option<Neighbour> {
         if !query.is_finite() {
             return None;
         }
+        let mut best = (self.radius * self.radius, u32::MAX);
+        self.scan_block(
+            query,
+            &mut best,
+            |b| b.0,
+            |b, d, i| {
+                if d < b.0 || (d == b.0 && i < b.1) {
+                    *b = (d, i);
+                }
+            },
+        )?;
+        (best.1 != u32::MAX).then_some(Neighbour {
+            index: best.1 as usize,
+            distance_sq: best.0,
+        })
+    }
+
+    /// Visits the 3 × 3 × 3 block of cells around the finite `query`: the query's own row
+    /// first, then only the rows and cells whose slab is no farther than `bound(state)`
+    /// (squared, read at each row), calling `visit(state, squared distance, index)` for every
+    /// point in them. Returns a lower bound (squared) on the distance of every point not
+    /// visited — the block's edge and the skipped cells — or `None` when no cell lies within
+    /// one edge of the query.
+    #[inline(always)]
+    fn scan_block<S>(
+        &self,
+        query: Vec3,
+        state: &mut S,
+        bound: impl Fn(&S) -> f32,
+        mut visit: impl FnMut(&mut S, f32, u32),
+    ) -> Option<f32> {
+        let edge = 1.0 / self.inv_cell;
         let rel = ((query - self.origin) * self.inv_cell).to_array();
         let cell = self.cell_coords(query);
-        let edge = 1.0 / self.inv_cell;
+        let mut outside = f32::INFINITY;
+        // Per axis and offset −1 / 0 / +1: the neighbouring cell's index, if inside the grid,
+        // and the squared distance from the query to that cell's slab (a lower bound of the
+        // distance to any point in it).
         let mut slabs = [[None::<(usize, f32)>; 3]; 3];
         for a in 0..3 {
             let (ci, n) = (cell[a], self.dims[a] as i64);
             if ci < -1 || ci > n {
-                return None; // no cell within one edge
+                return None;
             }
             let f = rel[a] - ci as f32;
             let gaps = [(f * edge).powi(2), 0.0, ((1.0 - f) * edge).powi(2)];
+            outside = outside.min(((f + 1.0) * edge).powi(2).min(((2.0 - f) * edge).powi(2)));
             for (k, o) in [-1i64, 0, 1].into_iter().enumerate() {
                 let c = ci + o;
                 slabs[a][k] = (0..n).contains(&c).then_some((c as usize, gaps[k]));
             }
         }
-        // `best_i == u32::MAX`: nothing found yet, so a point at exactly the radius is taken
-        // (the radius is inclusive); afterwards equal distances go to the lower index.
-        let (mut best_sq, mut best_i) = (self.radius * self.radius, u32::MAX);
         for kz in [1, 0, 2] {
             let Some((z, gz)) = slabs[2][kz] else {
                 continue;
@@ -265,10 +260,17 @@ impl RadiusGrid {
                     continue;
                 };
                 let row = gz + gy;
+                let limit = bound(state);
                 let mut xs = slabs[0]
                     .iter()
                     .flatten()
-                    .filter(|(_, gx)| row + gx <= best_sq)
+                    .filter(|(_, gx)| {
+                        let keep = row + gx <= limit;
+                        if !keep {
+                            outside = outside.min(row + gx);
+                        }
+                        keep
+                    })
                     .map(|&(x, _)| x);
                 let Some(x0) = xs.next() else { continue };
                 let x1 = xs.last().unwrap_or(x0);
@@ -276,18 +278,11 @@ impl RadiusGrid {
                 let (a, b) = (self.flat(x0, y, z), self.flat(x1, y, z));
                 let (s, e) = (self.starts[a] as usize, self.starts[b + 1] as usize);
                 for (p, &i) in self.points[s..e].iter().zip(&self.indices[s..e]) {
-                    let d = (*p - query).length_squared();
-                    if d < best_sq || (d == best_sq && i < best_i) {
-                        best_sq = d;
-                        best_i = i;
-                    }
+                    visit(state, (*p - query).length_squared(), i);
                 }
             }
         }
-        (best_i != u32::MAX).then_some(Neighbour {
-            index: best_i as usize,
-            distance_sq: best_sq,
-        })
+        Some(outside)
     }
 }
 
