@@ -22,7 +22,8 @@ def main():
         seeded[(seed, obj, r["method"], impl)] = r
         if seed == 0:
             cells[(obj, r["method"], impl)] = r
-    methods = ["teaser+icp", "fgr+icp", "ransac+icp"]
+    methods = ["teaser+icp", "fgr+icp", "ransac+icp", "ransac-open3d+icp"]
+    realreg_only = ("teaser+icp", "ransac-open3d+icp")
 
     def cell(r):
         if r is None:
@@ -35,7 +36,7 @@ def main():
     print("\n### (iii) LM-O scene 2 image 3, all 8 objects: ADD-0.1d (✓/✗), rotation / "
           "translation error, median time (coarse + ICP; Open3D's time includes its FPFH)\n")
     head = ["object"] + [f"{m} {i}" for m in methods for i in ("realreg", "Open3D")
-                         if not (m == "teaser+icp" and i == "Open3D")]
+                         if not (m in realreg_only and i == "Open3D")]
     print("| " + " | ".join(head) + " |")
     print("|" + "---|" * len(head))
     totals = {h: 0 for h in head[1:]}
@@ -43,7 +44,7 @@ def main():
         line = [str(obj)]
         for m in methods:
             for i in ("realreg", "Open3D"):
-                if m == "teaser+icp" and i == "Open3D":
+                if m in realreg_only and i == "Open3D":
                     continue
                 r = cells.get((obj, m, i))
                 line.append(cell(r))

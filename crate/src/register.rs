@@ -38,7 +38,7 @@ mod refine;
 #[cfg(all(test, not(target_arch = "wasm32")))]
 mod tests;
 
-pub use method::{Method, ParseMethodError, Refine};
+pub use method::{Method, ParseMethodError, RansacMode, Refine};
 pub use pipeline::Coarse;
 pub use prepare::{Prepared, prepare, prepare_for};
 pub(crate) use refine::best_refinement;
@@ -83,6 +83,8 @@ pub struct RegisterOptions {
     /// Where the camera is in the target's frame. Default the origin (a camera-frame
     /// observation); the refinement and PPF's re-scoring use the model's side facing it.
     pub viewpoint: crate::camera::Viewpoint,
+    /// Which form of RANSAC `ransac` runs (default local optimisation).
+    pub ransac: RansacMode,
 }
 
 /// Why [`register`] failed.

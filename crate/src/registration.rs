@@ -45,13 +45,32 @@ pub fn inlier_stats(
     target_from_source: &RigidTransform,
     max_distance: f32,
 ) -> InlierStats {
+    inlier_stats_with(
+        source,
+        target_index,
+        target_from_source,
+        max_distance,
+        |_, _| {},
+    )
+}
+
+/// [`inlier_stats`], calling `inlier(source index, target index)` for each inlier pair in
+/// source order (RANSAC's refits reuse the pass's pairs).
+pub fn inlier_stats_with(
+    source: &[Vec3],
+    target_index: &KdIndex,
+    target_from_source: &RigidTransform,
+    max_distance: f32,
+    mut inlier: impl FnMut(usize, usize),
+) -> InlierStats {
     let max_sq = max_distance * max_distance;
     let (mut inliers, mut sum_sq) = (0usize, 0f64);
-    for &p in source {
+    for (i, &p) in source.iter().enumerate() {
         if let Some(n) = target_index.nearest(target_from_source.apply_point(p)) {
             if n.distance_sq <= max_sq {
                 inliers += 1;
                 sum_sq += n.distance_sq as f64;
+                inlier(i, n.index);
             }
         }
     }

@@ -100,6 +100,10 @@ export interface RegisterOptions {
    * poses become hypotheses of the `"icp-flips"` refinement (multi-hypothesis inference;
    * each draw costs one more network pass). */
   draws?: number;
+  /** The form of `"ransac"`: `"lo"` (default; local optimisation — the 16 best distinct poses,
+   * each refitted on its inliers, the best by view score) or `"open3d"` (Open3D's: the best
+   * hypothesis by fitness, refitted once). */
+  ransac?: "lo" | "open3d";
   /** Surface samples when the model is a mesh (default 50 000, as the CLI). */
   modelSamples?: number;
   onProgress?: (e: ProgressEvent) => void;

@@ -74,8 +74,8 @@ test("refinePose and ICP refinement after a method", async () => {
 
 test("the global classical methods run on the real frame (accuracy as it comes)", async () => {
   // DESIGN.md: FPFH-based methods are expected to fail on this frame; check they answer.
-  for (const method of ["fgr", "ransac", "teaser"]) {
-    const opts = { method, refine: "icp", seed: 1, iterations: method === "ransac" ? 5000 : undefined };
+  for (const [method, ransac] of [["fgr"], ["ransac", "lo"], ["ransac", "open3d"], ["teaser"]]) {
+    const opts = { method, ransac, refine: "icp", seed: 1, iterations: method === "ransac" ? 5000 : undefined };
     try {
       const r = await reg.register(o.mesh, o.points, opts);
       assert.ok(isRigid(r.cameraFromModel), method);
@@ -211,6 +211,7 @@ test("bad input throws coded Errors (never a wasm trap) and the registrar keeps 
   await expectCode(reg.register(mesh, pts, { method: "idam-m" }), "METHOD_UNAVAILABLE", /IDAM head/);
   await expectCode(reg.register(mesh, pts, { draws: 0 }), "INVALID_INPUT", /draws must be 1 to 16/);
   await expectCode(reg.register(mesh, pts, { draws: 17 }), "INVALID_INPUT", /draws/);
+  await expectCode(reg.register(mesh, pts, { method: "ransac", ransac: "prosac" }), "INVALID_INPUT", /RANSAC mode "prosac".*lo, open3d/);
   await expectCode(reg.register(mesh, pts, { initCameraFromModel: new Float32Array(15), method: "icp" }), "INVALID_INPUT", /16/);
   const sheared = new Float32Array([2, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1]);
   await expectCode(reg.register(mesh, pts, { initCameraFromModel: sheared, method: "icp" }), "INVALID_INPUT");

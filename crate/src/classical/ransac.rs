@@ -13,9 +13,15 @@
 //!    the fraction of *correspondences* that are inliers under the hypothesis (Open3D's
 //!    `EvaluateInlierCorrespondenceRatio`).
 //!
+//! 4. Local optimisation (after Chum et al.'s LO-RANSAC): the best hypothesis — or, with
+//!    `candidates` > 1, the best of each of that many distinct poses — is refitted by Kabsch on
+//!    its inliers up to `refit_iterations` times (a refit is kept only when it scores no
+//!    worse), and with several candidates the winner is the best after refitting by
+//!    [`RansacScoring`].
+//!
 //! Departures: single-threaded and seeded (`Pcg64Mcg`); the `ransac_n` samples are distinct
 //! (Open3D draws with replacement, which only wastes hypotheses); by default the best
-//! hypothesis is refitted on its inliers (`refit_on_inliers`; Open3D ≥ 0.12 returns the
+//! hypothesis is refitted once on its inliers (`refit_on_inliers`; Open3D ≥ 0.12 returns the
 //! 3-point hypothesis itself — set it to false for that).
 
 use glam::Vec3;
@@ -27,7 +33,9 @@ use super::fpfh::Features;
 use crate::cloud::PointCloud;
 use crate::kabsch::kabsch;
 use crate::knn::{KdIndex, KnnError};
-use crate::registration::{InlierStats, RegistrationResult, inlier_stats};
+use crate::registration::{
+    InlierStats, RegistrationResult, inlier_stats, inlier_stats_with, view_score,
+};
 use crate::transform::RigidTransform;
 
 /// RANSAC settings (Open3D's defaults and its example's checkers).
@@ -53,7 +61,45 @@ pub struct RansacOptions {
     /// worse by fitness / RMSE. Open3D ≥ 0.12 returns the 3-point hypothesis itself (off);
     /// the refit removes most of the 3-point noise.
     pub refit_on_inliers: bool,
+    /// Refits per candidate when `refit_on_inliers` (≥ 1; each stops early when a refit
+    /// does not score better).
+    pub refit_iterations: usize,
+    /// Distinct poses kept for the local optimisation (≥ 1): the best hypothesis of each;
+    /// two poses are one when they differ by under [`SAME_POSE_DEG`] and
+    /// [`SAME_POSE_DISTANCES`] × `max_correspondence_distance`.
+    pub candidates: usize,
+    /// How the refitted candidates are ranked (with one candidate it has nothing to rank).
+    pub scoring: RansacScoring,
     pub seed: u64,
+}
+
+/// Candidates and refits of realreg's default local optimisation (`realreg register --method
+/// ransac`, `--ransac lo`), chosen on held-out rendered pairs (BENCHMARKS.md "RANSAC with
+/// local optimisation"): 16 distinct poses × 10 refits lifted rotation mAP@10° + ICP from
+/// 0.38 to 0.45 on industrial CAD and 0.51 to 0.54 on unseen categories (300 pairs each);
+/// 8 candidates gained less, 32 no more.
+pub const LO_CANDIDATES: usize = 16;
+pub const LO_REFITS: usize = 10;
+
+/// Candidate poses closer than this many degrees…
+pub const SAME_POSE_DEG: f32 = 10.0;
+/// …and this many inlier distances are one candidate.
+pub const SAME_POSE_DISTANCES: f32 = 2.0;
+
+/// How RANSAC ranks its refitted candidates (the hypotheses themselves are always ranked by
+/// fitness, then RMSE).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub enum RansacScoring {
+    /// Fitness (source points with a target point within `max_correspondence_distance`),
+    /// then lower RMSE: Open3D's `IsBetterRANSACThan`.
+    #[default]
+    Fitness,
+    /// [`view_score`] at `max_correspondence_distance` with the camera at `eye` (`None`:
+    /// every model point counts as facing), then lower RMSE. For a whole model against one
+    /// view, fitness cannot tell a pose that shows the observed side from one that buries
+    /// half the view inside the model or puts unseen model surface in front of it; the view
+    /// score penalises both (Vidal et al. 2018's re-scoring, PPF's here).
+    View { eye: Option<Vec3> },
 }
 
 impl Default for RansacOptions {
@@ -67,6 +113,9 @@ impl Default for RansacOptions {
             confidence: 0.999,
             mutual_filter: false,
             refit_on_inliers: true,
+            refit_iterations: 1,
+            candidates: 1,
+            scoring: RansacScoring::Fitness,
             seed: 0,
         }
     }
@@ -146,14 +195,24 @@ pub fn ransac_correspondences(
         });
     }
     let max_d = options.max_correspondence_distance;
-    let target_index = KdIndex::build(&target.points)?;
+    let scorer = Scorer::build(source, target, options)?;
     let mut rng = Pcg64Mcg::seed_from_u64(options.seed);
     let (mut src_s, mut tgt_s, mut picks) = (
         vec![Vec3::ZERO; n],
         vec![Vec3::ZERO; n],
         Vec::with_capacity(n),
     );
-    let mut best: Option<(RigidTransform, InlierStats)> = None;
+    let same_distance = SAME_POSE_DISTANCES * max_d;
+    // tr(RₐᵀR_b) = 1 + 2 cos θ: the angle test without acos, the cheap distance first.
+    let min_trace = 1.0 + 2.0 * SAME_POSE_DEG.to_radians().cos();
+    let same = |a: &RigidTransform, b: &RigidTransform| {
+        a.translation.distance_squared(b.translation) < same_distance * same_distance
+            && a.rotation.x_axis.dot(b.rotation.x_axis)
+                + a.rotation.y_axis.dot(b.rotation.y_axis)
+                + a.rotation.z_axis.dot(b.rotation.z_axis)
+                > min_trace
+    };
+    let mut top: Vec<(RigidTransform, Score)> = Vec::with_capacity(options.candidates.max(1));
     let mut cap = options.max_iterations;
     let mut itr = 0;
     while itr < cap {
@@ -188,13 +247,8 @@ pub fn ransac_correspondences(
         {
             continue;
         }
-        let stats = inlier_stats(&source.points, &target_index, &t, max_d);
-        let better = best.as_ref().is_none_or(|(_, b)| {
-            stats.fitness > b.fitness
-                || (stats.fitness == b.fitness && stats.inlier_rmse < b.inlier_rmse)
-        });
-        if better {
-            best = Some((t, stats));
+        let score = scorer.fitness(&t);
+        if offer(&mut top, t, score, options.candidates.max(1), &same) {
             let max_sq = max_d * max_d;
             let inl = pairs
                 .iter()
@@ -208,33 +262,162 @@ pub fn ransac_correspondences(
         }
     }
     let converged = itr < options.max_iterations;
-    if let (true, Some((t, stats))) = (options.refit_on_inliers, best) {
-        best = Some(refit(
-            &source.points,
-            &target.points,
-            &target_index,
-            t,
-            stats,
-            max_d,
-        ));
+    if options.refit_on_inliers {
+        for c in &mut top {
+            *c = local_optimise(&scorer, c.0, c.1, options.refit_iterations.max(1));
+        }
     }
+    let best = if top.len() > 1 {
+        top.iter()
+            .map(|&(t, fit)| (t, scorer.rank(&t, fit)))
+            .reduce(|a, b| if b.1.beats(&a.1) { b } else { a })
+            .map(|(t, ranked)| {
+                (
+                    t,
+                    Score {
+                        key: ranked.stats.fitness,
+                        ..ranked
+                    },
+                )
+            })
+    } else {
+        top.first().copied()
+    };
     Ok(match best {
-        Some((t, stats)) => RegistrationResult::from_transform(t, stats, converged, itr),
+        Some((t, score)) => RegistrationResult::from_transform(t, score.stats, converged, itr),
         None => {
-            let stats = inlier_stats(
-                &source.points,
-                &target_index,
-                &RigidTransform::IDENTITY,
-                max_d,
-            );
+            let stats = scorer.fitness(&RigidTransform::IDENTITY).stats;
             RegistrationResult::from_transform(RigidTransform::IDENTITY, stats, false, itr)
         }
     })
 }
 
+/// A hypothesis's rank: the [`RansacScoring`]'s key (fitness or view score), then its
+/// inlier statistics (lower RMSE breaks ties; the result reports them).
+#[derive(Clone, Copy, Debug)]
+struct Score {
+    key: f32,
+    stats: InlierStats,
+}
+
+impl Score {
+    fn beats(&self, other: &Score) -> bool {
+        self.key > other.key
+            || (self.key == other.key && self.stats.inlier_rmse < other.stats.inlier_rmse)
+    }
+
+    fn at_least(&self, other: &Score) -> bool {
+        self.key > other.key
+            || (self.key == other.key && self.stats.inlier_rmse <= other.stats.inlier_rmse)
+    }
+}
+
+/// Offers hypothesis `t` to `top` (at most `k` distinct poses, best first; a pose `same` as
+/// a kept one replaces it only when it beats it). True when `t` became the best.
+fn offer(
+    top: &mut Vec<(RigidTransform, Score)>,
+    t: RigidTransform,
+    score: Score,
+    k: usize,
+    same: &dyn Fn(&RigidTransform, &RigidTransform) -> bool,
+) -> bool {
+    if let Some(i) = top.iter().position(|(u, _)| same(u, &t)) {
+        if !top.get(i).is_some_and(|(_, s)| score.beats(s)) {
+            return false;
+        }
+        top.remove(i);
+    } else if top.len() >= k && top.last().is_some_and(|(_, s)| !score.beats(s)) {
+        return false;
+    }
+    let at = top
+        .iter()
+        .position(|(_, s)| score.beats(s))
+        .unwrap_or(top.len());
+    top.insert(at, (t, score));
+    top.truncate(k);
+    at == 0
+}
+
+/// What scoring a hypothesis needs: the target's index and, for [`RansacScoring::View`],
+/// the source's.
+struct Scorer<'a> {
+    source: &'a PointCloud,
+    target: &'a PointCloud,
+    target_index: KdIndex,
+    view: Option<(KdIndex, Option<Vec3>)>,
+    max_d: f32,
+}
+
+impl<'a> Scorer<'a> {
+    fn build(
+        source: &'a PointCloud,
+        target: &'a PointCloud,
+        options: &RansacOptions,
+    ) -> Result<Self, RansacError> {
+        let view = match options.scoring {
+            RansacScoring::Fitness => None,
+            RansacScoring::View { eye } => Some((KdIndex::build(&source.points)?, eye)),
+        };
+        Ok(Scorer {
+            source,
+            target,
+            target_index: KdIndex::build(&target.points)?,
+            view,
+            max_d: options.max_correspondence_distance,
+        })
+    }
+
+    /// Fitness, then RMSE.
+    fn fitness(&self, t: &RigidTransform) -> Score {
+        let stats = inlier_stats(&self.source.points, &self.target_index, t, self.max_d);
+        Score {
+            key: stats.fitness,
+            stats,
+        }
+    }
+
+    /// [`Self::fitness`], with the inlier pairs (source point, its nearest target point) in
+    /// `out`.
+    fn fitness_and_pairs(&self, t: &RigidTransform, out: &mut checks::Pairs) -> Score {
+        out.source.clear();
+        out.target.clear();
+        let (source, target) = (&self.source.points, &self.target.points);
+        let stats = inlier_stats_with(source, &self.target_index, t, self.max_d, |i, j| {
+            if let (Some(&s), Some(&q)) = (source.get(i), target.get(j)) {
+                out.source.push(s);
+                out.target.push(q);
+            }
+        });
+        Score {
+            key: stats.fitness,
+            stats,
+        }
+    }
+
+    /// A refitted candidate's rank by the [`RansacScoring`] (`fit`: its [`Self::fitness`]).
+    fn rank(&self, t: &RigidTransform, fit: Score) -> Score {
+        let key = match &self.view {
+            None => fit.stats.fitness,
+            Some((source_index, eye)) => view_score(
+                self.source,
+                source_index,
+                self.target,
+                &self.target_index,
+                t,
+                self.max_d,
+                *eye,
+            ),
+        };
+        Score {
+            key,
+            stats: fit.stats,
+        }
+    }
+}
+
 mod checks;
 pub use checks::edge_lengths_similar;
-use checks::{check_inputs, refit};
+use checks::{check_inputs, local_optimise};
 
 #[cfg(test)]
 mod tests;

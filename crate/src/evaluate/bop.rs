@@ -35,6 +35,8 @@ pub struct BopEvalConfig {
     pub ablation: crate::prep::PrepAblation,
     /// Draws of the network input (multi-hypothesis inference; 1 by default).
     pub draws: usize,
+    /// Which form of RANSAC `ransac` runs.
+    pub ransac: crate::register::RansacMode,
 }
 
 impl BopEvalConfig {
@@ -56,6 +58,7 @@ impl BopEvalConfig {
             min_visib_fract: None,
             ablation: Default::default(),
             draws: 1,
+            ransac: Default::default(),
         }
     }
 }
@@ -226,6 +229,7 @@ pub fn eval_bop(
             viewpoint: None,
             ablation: cfg.ablation,
             draws: cfg.draws,
+            ransac: cfg.ransac,
         };
         let inst = match run(&args, &mut clock) {
             Ok(v) => {

@@ -71,6 +71,8 @@ pub struct RegisterArgs {
     pub ablation: crate::prep::PrepAblation,
     /// Draws of the network input ([`crate::prep::PrepareConfig::draws`]; 0 reads as 1).
     pub draws: usize,
+    /// Which form of RANSAC `ransac` runs.
+    pub ransac: super::RansacMode,
 }
 
 /// Parses `--viewpoint`: `origin`, `unknown`, or `X,Y,Z` (the target's unit).
@@ -152,6 +154,7 @@ pub fn run(args: &RegisterArgs, clock: &mut dyn FnMut() -> f64) -> Result<Value,
             TargetSource::Cloud(_) => crate::camera::Viewpoint::Unknown,
             _ => crate::camera::Viewpoint::Origin,
         }),
+        ransac: args.ransac,
     };
     let net = load_net(args)?;
     // The network's own preparation (its weights say what it was trained on).

@@ -6,7 +6,9 @@ use crate::classical::fgr::{FgrOptions, fgr};
 use crate::classical::fpfh::{Features, compute_fpfh};
 use crate::classical::icp::{IcpOptions, IcpVariant, icp};
 use crate::classical::ppf::{PpfModelOptions, PpfOptions, cached_model, ppf_register};
-use crate::classical::ransac::{RansacOptions, ransac_fpfh};
+use crate::classical::ransac::{
+    LO_CANDIDATES, LO_REFITS, RansacOptions, RansacScoring, ransac_fpfh,
+};
 use crate::classical::teaser::{TeaserOptions, teaser_register};
 use crate::knn::KdIndex;
 use crate::registration::{RegistrationResult, inlier_stats};
@@ -61,6 +63,14 @@ pub(super) fn run(
                 seed: opts.seed,
                 ..RansacOptions::default()
             };
+            if opts.ransac == super::RansacMode::Lo {
+                o.candidates = LO_CANDIDATES;
+                o.refit_iterations = LO_REFITS;
+                o.scoring = match opts.viewpoint.eye() {
+                    Some(eye) => RansacScoring::View { eye: Some(eye) },
+                    None => RansacScoring::Fitness,
+                };
+            }
             if let Some(n) = opts.iterations {
                 o.max_iterations = n;
             }

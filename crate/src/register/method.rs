@@ -151,3 +151,44 @@ impl fmt::Display for Refine {
         })
     }
 }
+
+/// Which form of RANSAC `ransac` runs.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum RansacMode {
+    /// Local optimisation (`lo`, the default): the
+    /// [`crate::classical::ransac::LO_CANDIDATES`] best distinct poses, each refitted on its
+    /// inliers up to [`crate::classical::ransac::LO_REFITS`] times, the best by view score
+    /// when the viewpoint is known (else by fitness).
+    #[default]
+    Lo,
+    /// Open3D's: the best hypothesis by fitness, refitted once (`open3d`).
+    Open3d,
+}
+
+impl RansacMode {
+    pub const NAMES: [&'static str; 2] = ["lo", "open3d"];
+}
+
+impl FromStr for RansacMode {
+    type Err = ParseMethodError;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s.trim().to_ascii_lowercase().as_str() {
+            "lo" => Ok(Self::Lo),
+            "open3d" => Ok(Self::Open3d),
+            _ => Err(ParseMethodError {
+                what: "RANSAC mode",
+                given: s.to_owned(),
+                accepted: &Self::NAMES,
+            }),
+        }
+    }
+}
+
+impl fmt::Display for RansacMode {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            Self::Lo => "lo",
+            Self::Open3d => "open3d",
+        })
+    }
+}

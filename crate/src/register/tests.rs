@@ -191,6 +191,7 @@ fn cli_run_reports_bop_names_and_gt_errors() {
         viewpoint: None,
         ablation: Default::default(),
         draws: 1,
+        ransac: Default::default(),
         selection: None,
         points: None,
     };

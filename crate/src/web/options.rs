@@ -177,6 +177,9 @@ pub struct RegisterOpts {
     /// Independent subsamplings of a learned method's input (1 to [`MAX_DRAWS`]; default 1):
     /// every draw's poses are hypotheses of the `icp-flips` refinement.
     pub draws: Option<usize>,
+    /// `"lo"` (default: local optimisation of the 16 best distinct poses) or `"open3d"`
+    /// (Open3D's RANSAC: the best hypothesis by fitness).
+    pub ransac: Option<String>,
 }
 
 /// The most draws of the network input one registration may ask for.
@@ -192,6 +195,16 @@ impl RegisterOpts {
                 .map_err(|e: crate::register::ParseMethodError| {
                     WebError::new(Code::UnknownMethod, e.to_string())
                 }),
+        }
+    }
+
+    /// The form of RANSAC (`lo` when absent).
+    pub fn ransac(&self) -> WebResult<crate::register::RansacMode> {
+        match self.ransac.as_deref() {
+            None => Ok(Default::default()),
+            Some(name) => name
+                .parse()
+                .map_err(|e: crate::register::ParseMethodError| WebError::invalid(e.to_string())),
         }
     }
 

@@ -117,6 +117,7 @@ impl WasmRegistrar {
         };
         let method = o.method(def_method)?;
         let refine = o.refine(def_refine)?;
+        let ransac = o.ransac()?;
         let model = convert::cloud(model, model_normals.as_deref(), "model")?;
         let target = convert::cloud(target, target_normals.as_deref(), "target")?;
         let init = init
@@ -133,6 +134,7 @@ impl WasmRegistrar {
             seed: o.seed.unwrap_or(0),
             init,
             viewpoint: Default::default(),
+            ransac,
         };
         let job = job::Job::new(
             self.engine.clone(),

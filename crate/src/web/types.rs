@@ -36,6 +36,7 @@ export interface RawRegisterOptions {
   numSource?: number;
   numTarget?: number;
   draws?: number;
+  ransac?: string;
 }
 /** Options of `WasmRegistrar.trainer`. */
 export interface RawTrainOptions {

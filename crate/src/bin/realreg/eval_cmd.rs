@@ -62,6 +62,10 @@ pub struct MethodArgs {
     /// `--refine icp-flips` (multi-hypothesis inference).
     #[arg(long, default_value_t = 1)]
     draws: usize,
+    /// RANSAC's form: lo (local optimisation of the 16 best distinct poses, ranked by view
+    /// score when the viewpoint is known) | open3d (Open3D's: the best hypothesis by fitness).
+    #[arg(long, default_value = "lo")]
+    ransac: String,
 }
 
 impl MethodArgs {
@@ -74,6 +78,10 @@ impl MethodArgs {
             .as_deref()
             .map(|r| r.parse().map_err(|e| format!("--refine: {e}")))
             .transpose()
+    }
+
+    fn ransac(&self) -> Result<realreg::register::RansacMode, String> {
+        self.ransac.parse().map_err(|e| format!("--ransac: {e}"))
     }
 
     fn selection(&self) -> Result<Option<realreg::net::Selection>, String> {
@@ -109,6 +117,9 @@ impl MethodArgs {
         let mut s = self.method.clone();
         if let Some(r) = &self.refine {
             s.push_str(&format!(" + {r}"));
+        }
+        if self.ransac != "lo" {
+            s.push_str(&format!(" (ransac {})", self.ransac));
         }
         s
     }
@@ -172,6 +183,7 @@ fn bop(a: &EvalBopArgs) -> Result<bool, String> {
         min_visib_fract: a.paper_filter.then_some(a.min_visib),
         ablation: a.m.ablation(),
         draws: a.m.draws,
+        ransac: a.m.ransac()?,
     };
     let mut bar = Progress::new("eval bop", 0);
     let e = eval_bop(&cfg, &mut |done, total| bar.update(done, total, ""))?;
@@ -230,6 +242,7 @@ fn run_pairs(m: &MethodArgs, pairs: &[TrainingPair], title: &str) -> Result<Pair
         method: m.method()?,
         refine: m.refine()?,
         seed: m.seed,
+        ransac: m.ransac()?,
         ..Default::default()
     };
     let mut bar = Progress::new(title, pairs.len());

@@ -72,6 +72,10 @@ pub struct RegisterCliArgs {
     /// hypotheses of `--refine icp-flips` (multi-hypothesis inference).
     #[arg(long, default_value_t = 1)]
     draws: usize,
+    /// RANSAC's form: lo (local optimisation of the 16 best distinct poses, ranked by view
+    /// score when the viewpoint is known) | open3d (Open3D's: the best hypothesis by fitness).
+    #[arg(long, default_value = "lo")]
+    ransac: String,
     /// Voxel size (model units; default 0.03 × model diameter).
     #[arg(long)]
     voxel: Option<f32>,
@@ -141,6 +145,7 @@ pub fn register(args: &RegisterCliArgs) -> Result<bool, String> {
             .transpose()?,
         ablation: Default::default(),
         draws: args.draws,
+        ransac: args.ransac.parse().map_err(|e| format!("--ransac: {e}"))?,
     };
     let start = Instant::now();
     let report = run(&lib_args, &mut || start.elapsed().as_secs_f64() * 1e3)?;

@@ -2,42 +2,54 @@
 
 use glam::Vec3;
 
-use super::{RansacError, RansacOptions};
+use super::{RansacError, RansacOptions, Score, Scorer};
 use crate::classical::fpfh::Features;
 use crate::cloud::PointCloud;
 use crate::kabsch::kabsch;
-use crate::knn::KdIndex;
-use crate::registration::{InlierStats, inlier_stats};
 use crate::transform::RigidTransform;
 
-/// Kabsch on the inlier pairs of `t`; the refit replaces `t` unless it is worse.
-pub(super) fn refit(
-    source: &[Vec3],
-    target: &[Vec3],
-    index: &KdIndex,
+/// Local optimisation of one candidate: Kabsch on the inlier pairs of `t`, up to
+/// `iterations` times; a refit replaces the pose only when it scores no worse, and the loop
+/// stops at the first that does not, or when fitness and RMSE change by under
+/// [`REFIT_TOLERANCE`] (relative). One nearest-neighbour pass per refit: the pass that scores
+/// a refit also collects the next one's pairs.
+pub(super) fn local_optimise(
+    scorer: &Scorer<'_>,
     t: RigidTransform,
-    stats: InlierStats,
-    max_d: f32,
-) -> (RigidTransform, InlierStats) {
-    let max_sq = max_d * max_d;
-    let (src, tgt): (Vec<Vec3>, Vec<Vec3>) = source
-        .iter()
-        .filter_map(|&s| {
-            let n = index.nearest(t.apply_point(s))?;
-            (n.distance_sq <= max_sq).then_some((s, *target.get(n.index)?))
-        })
-        .unzip();
-    let Ok(r) = kabsch(&src, &tgt) else {
-        return (t, stats);
-    };
-    let rs = inlier_stats(source, index, &r, max_d);
-    if rs.fitness > stats.fitness
-        || (rs.fitness == stats.fitness && rs.inlier_rmse <= stats.inlier_rmse)
-    {
-        (r, rs)
-    } else {
-        (t, stats)
+    score: Score,
+    iterations: usize,
+) -> (RigidTransform, Score) {
+    let (mut t, mut score) = (t, score);
+    let (mut pairs, mut next) = (Pairs::default(), Pairs::default());
+    scorer.fitness_and_pairs(&t, &mut pairs);
+    for _ in 0..iterations {
+        let Ok(r) = kabsch(&pairs.source, &pairs.target) else {
+            break;
+        };
+        let rs = scorer.fitness_and_pairs(&r, &mut next);
+        if !rs.at_least(&score) {
+            break;
+        }
+        let (a, b) = (score.stats, rs.stats);
+        let settled = (b.fitness - a.fitness).abs() <= REFIT_TOLERANCE * a.fitness
+            && (b.inlier_rmse - a.inlier_rmse).abs() <= REFIT_TOLERANCE * a.inlier_rmse;
+        (t, score) = (r, rs);
+        std::mem::swap(&mut pairs, &mut next);
+        if settled {
+            break;
+        }
     }
+    (t, score)
+}
+
+/// Relative change of fitness and RMSE under which the refits stop (ICP's 1e-6).
+pub const REFIT_TOLERANCE: f32 = 1e-6;
+
+/// The inlier pairs of a pose, as Kabsch takes them.
+#[derive(Default)]
+pub(super) struct Pairs {
+    pub source: Vec<Vec3>,
+    pub target: Vec<Vec3>,
 }
 
 /// Open3D's `CorrespondenceCheckerBasedOnEdgeLength`: every pair of sampled points has

@@ -88,3 +88,87 @@ fn checkers_and_errors() {
         Err(RansacError::BadSampleSize(2))
     );
 }
+
+fn local(scoring: RansacScoring) -> RansacOptions {
+    RansacOptions {
+        candidates: LO_CANDIDATES,
+        refit_iterations: LO_REFITS,
+        scoring,
+        max_iterations: 3000,
+        ..options()
+    }
+}
+
+#[test]
+fn local_optimisation_by_fitness_never_scores_below_the_plain_best() {
+    // The hypotheses and the iteration cap are the plain run's; the plain best is the first
+    // candidate, refitted at least as often, and the pick is the best by fitness.
+    for seed in [23, 24] {
+        let (source, target, pose) = pose_pair(seed);
+        let (fs, ft) = (features(&source), features(&target));
+        let plain_opts = RansacOptions {
+            max_iterations: 3000,
+            ..options()
+        };
+        let plain = ransac_fpfh(&source, &target, &fs, &ft, &plain_opts).unwrap();
+        let lo = ransac_fpfh(&source, &target, &fs, &ft, &local(RansacScoring::Fitness)).unwrap();
+        assert_eq!(lo.iterations, plain.iterations, "same hypotheses, same cap");
+        assert!(
+            lo.fitness >= plain.fitness,
+            "seed {seed}: {} < {}",
+            lo.fitness,
+            plain.fitness
+        );
+        let (dr, dt) = errors(&lo.target_from_source, &pose);
+        assert!(
+            dr < 3.0 && dt < 2.0 * VOXEL,
+            "seed {seed}: rot {dr}° t {dt}"
+        );
+    }
+}
+
+#[test]
+fn local_optimisation_ranked_by_view_score_recovers_the_pose() {
+    let (source, target, pose) = pose_pair(25);
+    let (fs, ft) = (features(&source), features(&target));
+    let r = ransac_fpfh(
+        &source,
+        &target,
+        &fs,
+        &ft,
+        &local(RansacScoring::View { eye: None }),
+    )
+    .unwrap();
+    let (dr, dt) = errors(&r.target_from_source, &pose);
+    assert!(dr < 3.0 && dt < 2.0 * VOXEL, "rot {dr}° t {dt}");
+}
+
+#[test]
+fn candidates_stay_distinct_best_first() {
+    let score = |key: f32| Score {
+        key,
+        stats: InlierStats {
+            inliers: 0,
+            fitness: key,
+            inlier_rmse: 1.0,
+        },
+    };
+    let turn =
+        |deg: f32| RigidTransform::new(glam::Mat3::from_rotation_z(deg.to_radians()), Vec3::ZERO);
+    let same = |a: &RigidTransform, b: &RigidTransform| a.difference(b).0 < SAME_POSE_DEG;
+    let mut top = Vec::new();
+    assert!(offer(&mut top, turn(0.0), score(0.5), 3, &same));
+    // Within 10° of the kept pose and worse: not kept; better: replaces it, best again.
+    assert!(!offer(&mut top, turn(4.0), score(0.4), 3, &same));
+    assert!(offer(&mut top, turn(4.0), score(0.6), 3, &same));
+    assert_eq!(top.len(), 1);
+    // Distinct poses fill the list best first; a worse one than all of a full list is dropped.
+    assert!(!offer(&mut top, turn(90.0), score(0.3), 3, &same));
+    assert!(!offer(&mut top, turn(180.0), score(0.2), 3, &same));
+    assert!(!offer(&mut top, turn(-90.0), score(0.1), 3, &same));
+    let keys: Vec<f32> = top.iter().map(|(_, s)| s.key).collect();
+    assert_eq!(keys, [0.6, 0.3, 0.2]);
+    assert!(offer(&mut top, turn(-90.0), score(0.9), 3, &same));
+    let keys: Vec<f32> = top.iter().map(|(_, s)| s.key).collect();
+    assert_eq!(keys, [0.9, 0.6, 0.3], "the full list drops its worst");
+}
