@@ -129,6 +129,38 @@ impl KdIndex {
     }
 }
 
+/// The nearest point within a fixed radius (inclusive): a [`RadiusGrid`] when the points'
+/// box allows one, else the k-d tree's nearest point kept when within the radius. Both give
+/// the same distance; among equally near points the grid gives the lowest index.
+pub enum RadiusIndex {
+    Grid(RadiusGrid),
+    Tree { tree: KdIndex, radius_sq: f32 },
+}
+
+impl RadiusIndex {
+    /// The index of `points` for queries within `radius` (positive and finite for a grid).
+    pub fn build(points: &[Vec3], radius: f32) -> Result<Self, KnnError> {
+        match RadiusGrid::build(points, radius) {
+            Some(g) => Ok(Self::Grid(g)),
+            None => Ok(Self::Tree {
+                tree: KdIndex::build(points)?,
+                radius_sq: radius * radius,
+            }),
+        }
+    }
+
+    /// The nearest point to `query` within the radius.
+    #[inline]
+    pub fn nearest_within(&self, query: Vec3) -> Option<Neighbour> {
+        match self {
+            Self::Grid(g) => g.nearest_within(query),
+            Self::Tree { tree, radius_sq } => {
+                tree.nearest(query).filter(|n| n.distance_sq <= *radius_sq)
+            }
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -189,6 +221,38 @@ mod tests {
         assert_eq!(
             KdIndex::build(&[Vec3::ZERO, Vec3::new(f32::NAN, 0.0, 0.0)]).unwrap_err(),
             KnnError::NonFinite { index: 1 }
+        );
+    }
+
+    #[test]
+    fn radius_index_grid_and_tree_answer_alike() {
+        // 0.6 on the unit lattice: some queries have a point in reach, some none.
+        let pts = grid();
+        let r = 0.6;
+        let g = RadiusIndex::build(&pts, r).unwrap();
+        assert!(matches!(g, RadiusIndex::Grid(_)));
+        // A lattice 1e9 wide needs far too many cells of 0.6: the tree answers.
+        let far = [pts.clone(), vec![Vec3::splat(1e9)]].concat();
+        let t = RadiusIndex::build(&far, r).unwrap();
+        assert!(matches!(t, RadiusIndex::Tree { .. }));
+        let mut within = 0;
+        for i in 0..300 {
+            let f = i as f32;
+            let q = Vec3::new((f * 0.37) % 5.5, (f * 0.61) % 5.5, (f * 0.83) % 5.5) - 0.25;
+            let want = brute_force(&pts, q, 1)[0];
+            let (a, b) = (g.nearest_within(q), t.nearest_within(q));
+            assert_eq!(a.map(|n| n.distance_sq), b.map(|n| n.distance_sq), "{q}");
+            match a {
+                Some(n) => {
+                    within += 1;
+                    assert!(n.distance_sq <= r * r && (n.distance_sq - want).abs() < 1e-6);
+                }
+                None => assert!(want > r * r, "{q}: {want}"),
+            }
+        }
+        assert!(
+            within > 30 && within < 270,
+            "both cases exercised: {within}"
         );
     }
 }

@@ -45,20 +45,17 @@ pub fn inlier_stats(
     target_from_source: &RigidTransform,
     max_distance: f32,
 ) -> InlierStats {
-    inlier_stats_with(
-        source,
-        target_index,
-        target_from_source,
-        max_distance,
-        |_, _| {},
-    )
+    let nearest = |q| target_index.nearest(q);
+    inlier_stats_with(source, nearest, target_from_source, max_distance, |_, _| {})
 }
 
-/// [`inlier_stats`], calling `inlier(source index, target index)` for each inlier pair in
-/// source order (RANSAC's refits reuse the pass's pairs).
+/// [`inlier_stats`] with any nearest-neighbour lookup of the target (one that may answer
+/// `None` beyond `max_distance`, e.g. [`crate::knn::RadiusIndex`]), calling
+/// `inlier(source index, target index)` for each inlier pair in source order (RANSAC's
+/// refits reuse the pass's pairs).
 pub fn inlier_stats_with(
     source: &[Vec3],
-    target_index: &KdIndex,
+    nearest: impl Fn(Vec3) -> Option<crate::knn::Neighbour>,
     target_from_source: &RigidTransform,
     max_distance: f32,
     mut inlier: impl FnMut(usize, usize),
@@ -66,7 +63,7 @@ pub fn inlier_stats_with(
     let max_sq = max_distance * max_distance;
     let (mut inliers, mut sum_sq) = (0usize, 0f64);
     for (i, &p) in source.iter().enumerate() {
-        if let Some(n) = target_index.nearest(target_from_source.apply_point(p)) {
+        if let Some(n) = nearest(target_from_source.apply_point(p)) {
             if n.distance_sq <= max_sq {
                 inliers += 1;
                 sum_sq += n.distance_sq as f64;
@@ -105,6 +102,28 @@ pub fn view_score(
     eps: f32,
     eye: Option<Vec3>,
 ) -> f32 {
+    view_score_with(
+        model,
+        |q| model_index.nearest(q),
+        scene,
+        |q| scene_index.nearest(q),
+        scene_from_model,
+        eps,
+        eye,
+    )
+}
+
+/// [`view_score`] with any nearest-neighbour lookups of the model (model frame) and the
+/// scene (ones that may answer `None` beyond `eps`, e.g. [`crate::knn::RadiusIndex`]).
+pub fn view_score_with(
+    model: &crate::cloud::PointCloud,
+    model_nearest: impl Fn(Vec3) -> Option<crate::knn::Neighbour>,
+    scene: &crate::cloud::PointCloud,
+    scene_nearest: impl Fn(Vec3) -> Option<crate::knn::Neighbour>,
+    scene_from_model: &RigidTransform,
+    eps: f32,
+    eye: Option<Vec3>,
+) -> f32 {
     let eps_sq = eps * eps;
     let (mut facing, mut matched) = (0usize, 0usize);
     for (i, &p) in model.points.iter().enumerate() {
@@ -116,10 +135,7 @@ pub fn view_score(
             }
         }
         facing += 1;
-        if scene_index
-            .nearest(pc)
-            .is_some_and(|nb| nb.distance_sq <= eps_sq)
-        {
+        if scene_nearest(pc).is_some_and(|nb| nb.distance_sq <= eps_sq) {
             matched += 1;
         }
     }
@@ -131,8 +147,7 @@ pub fn view_score(
         .points
         .iter()
         .filter(|&&s| {
-            model_index
-                .nearest(model_from_scene.apply_point(s))
+            model_nearest(model_from_scene.apply_point(s))
                 .is_some_and(|nb| nb.distance_sq <= eps_sq)
         })
         .count();

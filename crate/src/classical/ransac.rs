@@ -32,10 +32,8 @@ use super::correspondence::match_features;
 use super::fpfh::Features;
 use crate::cloud::PointCloud;
 use crate::kabsch::kabsch;
-use crate::knn::{KdIndex, KnnError};
-use crate::registration::{
-    InlierStats, RegistrationResult, inlier_stats, inlier_stats_with, view_score,
-};
+use crate::knn::{KnnError, RadiusIndex};
+use crate::registration::{InlierStats, RegistrationResult, inlier_stats_with, view_score_with};
 use crate::transform::RigidTransform;
 
 /// RANSAC settings (Open3D's defaults and its example's checkers).
@@ -343,8 +341,8 @@ fn offer(
 struct Scorer<'a> {
     source: &'a PointCloud,
     target: &'a PointCloud,
-    target_index: KdIndex,
-    view: Option<(KdIndex, Option<Vec3>)>,
+    target_index: RadiusIndex,
+    view: Option<(RadiusIndex, Option<Vec3>)>,
     max_d: f32,
 }
 
@@ -354,22 +352,24 @@ impl<'a> Scorer<'a> {
         target: &'a PointCloud,
         options: &RansacOptions,
     ) -> Result<Self, RansacError> {
+        let max_d = options.max_correspondence_distance;
         let view = match options.scoring {
             RansacScoring::Fitness => None,
-            RansacScoring::View { eye } => Some((KdIndex::build(&source.points)?, eye)),
+            RansacScoring::View { eye } => Some((RadiusIndex::build(&source.points, max_d)?, eye)),
         };
         Ok(Scorer {
             source,
             target,
-            target_index: KdIndex::build(&target.points)?,
+            target_index: RadiusIndex::build(&target.points, max_d)?,
             view,
-            max_d: options.max_correspondence_distance,
+            max_d,
         })
     }
 
     /// Fitness, then RMSE.
     fn fitness(&self, t: &RigidTransform) -> Score {
-        let stats = inlier_stats(&self.source.points, &self.target_index, t, self.max_d);
+        let nearest = |q| self.target_index.nearest_within(q);
+        let stats = inlier_stats_with(&self.source.points, nearest, t, self.max_d, |_, _| {});
         Score {
             key: stats.fitness,
             stats,
@@ -382,7 +382,8 @@ impl<'a> Scorer<'a> {
         out.source.clear();
         out.target.clear();
         let (source, target) = (&self.source.points, &self.target.points);
-        let stats = inlier_stats_with(source, &self.target_index, t, self.max_d, |i, j| {
+        let nearest = |q| self.target_index.nearest_within(q);
+        let stats = inlier_stats_with(source, nearest, t, self.max_d, |i, j| {
             if let (Some(&s), Some(&q)) = (source.get(i), target.get(j)) {
                 out.source.push(s);
                 out.target.push(q);
@@ -398,11 +399,11 @@ impl<'a> Scorer<'a> {
     fn rank(&self, t: &RigidTransform, fit: Score) -> Score {
         let key = match &self.view {
             None => fit.stats.fitness,
-            Some((source_index, eye)) => view_score(
+            Some((source_index, eye)) => view_score_with(
                 self.source,
-                source_index,
+                |q| source_index.nearest_within(q),
                 self.target,
-                &self.target_index,
+                |q| self.target_index.nearest_within(q),
                 t,
                 self.max_d,
                 *eye,
