@@ -92,11 +92,11 @@ pub enum RansacScoring {
     /// then lower RMSE: Open3D's `IsBetterRANSACThan`.
     #[default]
     Fitness,
-    /// [`view_score`] at `max_correspondence_distance` with the camera at `eye` (`None`:
-    /// every model point counts as facing), then lower RMSE. For a whole model against one
-    /// view, fitness cannot tell a pose that shows the observed side from one that buries
-    /// half the view inside the model or puts unseen model surface in front of it; the view
-    /// score penalises both (Vidal et al. 2018's re-scoring, PPF's here).
+    /// [`crate::registration::view_score`] at `max_correspondence_distance` with the camera
+    /// at `eye` (`None`: every model point counts as facing), then lower RMSE. For a whole
+    /// model against one view, fitness cannot tell a pose that shows the observed side from
+    /// one that buries half the view inside the model or puts unseen model surface in front
+    /// of it; the view score penalises both (Vidal et al. 2018's re-scoring, PPF's here).
     View { eye: Option<Vec3> },
 }
 
