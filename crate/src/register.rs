@@ -151,6 +151,9 @@ pub struct Registered {
     pub target_points: usize,
     /// Preparation time in ms (0 without a clock).
     pub prepare_ms: f64,
+    /// The FPFH-based methods' feature time in ms, part of the method's `time_ms`
+    /// ([`pipeline::Coarse::fpfh_ms`]).
+    pub fpfh_ms: Option<f64>,
     /// [`confidence`] of the best pose.
     pub confidence: f32,
     /// A learned method's correspondences that went into its pose ([`Coarse::correspondences`]).
@@ -227,7 +230,7 @@ pub fn register_with(
     let t0 = clock();
     let p = prepare_for(model, target, opts, net.as_ref().and_then(NetRef::input))?;
     let t1 = clock();
-    let mut coarse = pipeline::coarse(&p, opts, net)?;
+    let mut coarse = pipeline::coarse(&p, opts, net, clock)?;
     let t2 = clock();
     coarse.result.time_ms = t2 - t1;
     let refined = pipeline::refine(&p, opts, &coarse)?.map(|mut r| {

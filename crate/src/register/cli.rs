@@ -175,7 +175,8 @@ pub fn run(args: &RegisterArgs, clock: &mut dyn FnMut() -> f64) -> Result<Value,
         device: &device,
         prepare: &prepare,
     });
-    let (mut total, mut stage, mut fine) = (Vec::new(), Vec::new(), Vec::new());
+    let (mut total, mut stage, mut fine, mut fpfh) =
+        (Vec::new(), Vec::new(), Vec::new(), Vec::new());
     let mut last: Option<Registered> = None;
     for _ in 0..args.repeat.max(1) {
         let t0 = clock();
@@ -183,6 +184,7 @@ pub fn run(args: &RegisterArgs, clock: &mut dyn FnMut() -> f64) -> Result<Value,
         total.push(clock() - t0);
         stage.push(r.result.time_ms);
         fine.push(r.refined.as_ref().map_or(0.0, |f| f.time_ms));
+        fpfh.extend(r.fpfh_ms);
         last = Some(r);
     }
     let r = last.ok_or("no registration ran")?;
@@ -207,10 +209,12 @@ pub fn run(args: &RegisterArgs, clock: &mut dyn FnMut() -> f64) -> Result<Value,
     // The observation's points as given (`target_points` counts them after the voxel
     // downsampling of preparation), e.g. for the paper's ≥ 4,096-point filter.
     out.insert("scene_points".into(), json!(target.len()));
-    out.insert(
-        "timings_ms".into(),
-        json!({"prepare": r.prepare_ms, "method": med(stage), "refine": med(fine)}),
-    );
+    let mut timings = json!({"prepare": r.prepare_ms, "method": med(stage), "refine": med(fine)});
+    if !fpfh.is_empty() {
+        // Part of "method": the FPFH-based methods' features.
+        timings["fpfh"] = json!(med(fpfh));
+    }
+    out.insert("timings_ms".into(), timings);
     if r.refined.is_some() {
         out.insert("coarse".into(), Value::Object(result_json(&r.result)));
     }

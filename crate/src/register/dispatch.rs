@@ -19,9 +19,28 @@ use crate::transform::RigidTransform;
 pub const FPFH_RADIUS_VOXELS: f32 = 5.0;
 pub const FPFH_MAX_NN: usize = 100;
 
+/// The method's result and, for the FPFH-based methods, the time of their FPFH in ms (by
+/// `clock`; 0 without one).
 pub(super) fn run(
     p: &Prepared,
     opts: &RegisterOptions,
+    clock: &mut dyn FnMut() -> f64,
+) -> Result<(RegistrationResult, Option<f64>), RegisterError> {
+    let mut fpfh_ms = None;
+    let result = run_method(p, opts, &mut |p| {
+        let t = clock();
+        let f = features(p);
+        fpfh_ms = Some(clock() - t);
+        f
+    })?;
+    Ok((result, fpfh_ms))
+}
+
+/// [`run`] with `features` computing (and timing) both clouds' FPFH.
+fn run_method(
+    p: &Prepared,
+    opts: &RegisterOptions,
+    features: &mut dyn FnMut(&Prepared) -> Result<(Features, Features), RegisterError>,
 ) -> Result<RegistrationResult, RegisterError> {
     let v = p.voxel_size;
     let dist = |voxels: f32| opts.max_correspondence_distance.unwrap_or(voxels * v);

@@ -24,25 +24,30 @@ pub struct Coarse {
     pub correspondences: Option<usize>,
     /// A learned method's kept matches as (model-frame point, camera-frame point).
     pub matches: Vec<(Vec3, Vec3)>,
+    /// The FPFH-based methods' feature time in ms (part of the stage's; 0 without a clock).
+    pub fpfh_ms: Option<f64>,
 }
 
 impl Coarse {
-    fn classical(result: RegistrationResult) -> Self {
+    fn classical((result, fpfh_ms): (RegistrationResult, Option<f64>)) -> Self {
         Coarse {
             result,
             alternatives: Vec::new(),
             correspondences: None,
             matches: Vec::new(),
+            fpfh_ms,
         }
     }
 }
 
 /// The coarse stage: the method of `opts` on the prepared clouds; the learned methods on
-/// [`Prepared::net`] with `net` (CPU device: a synchronous readback).
+/// [`Prepared::net`] with `net` (CPU device: a synchronous readback). `clock` (ms) times the
+/// FPFH of the methods that use it ([`Coarse::fpfh_ms`]).
 pub fn coarse(
     p: &Prepared,
     opts: &RegisterOptions,
     net: Option<NetRef<'_>>,
+    clock: &mut dyn FnMut() -> f64,
 ) -> Result<Coarse, RegisterError> {
     match (opts.method.is_learned(), net) {
         #[cfg(feature = "net")]
@@ -66,7 +71,7 @@ pub fn coarse(
         _ => {
             #[cfg(not(feature = "net"))]
             let _ = net;
-            Ok(Coarse::classical(dispatch::run(p, opts)?))
+            Ok(Coarse::classical(dispatch::run(p, opts, clock)?))
         }
     }
 }
@@ -145,6 +150,7 @@ pub fn coarse_from_prediction(
         alternatives: prediction.alternatives.iter().map(to_original).collect(),
         correspondences: Some(prediction.correspondences),
         matches,
+        fpfh_ms: None,
     })
 }
 
@@ -201,6 +207,7 @@ pub fn finish(
         model_points: p.model.len(),
         target_points: p.target.len(),
         prepare_ms,
+        fpfh_ms: coarse.fpfh_ms,
         correspondences: coarse.correspondences,
         matches: coarse.matches,
     }

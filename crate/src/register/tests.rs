@@ -222,6 +222,25 @@ fn cli_run_reports_bop_names_and_gt_errors() {
     );
     assert!(a1 < 0.5 * a0 && g["add_correct"] == true, "{g}");
     assert!((g["init"]["rotation_deg"].as_f64().unwrap() - 5.0).abs() < 0.05);
+    assert!(
+        out["timings_ms"].get("fpfh").is_none(),
+        "ICP has no FPFH: {out}"
+    );
+    // An FPFH-based method reports its features' time, part of the method's.
+    args.method = Method::Fgr;
+    args.init = None;
+    args.repeat = 1;
+    let out = run(&args, &mut || {
+        t += 1.0;
+        t
+    })
+    .unwrap();
+    let times = &out["timings_ms"];
+    let (fpfh, method) = (times["fpfh"].as_f64(), times["method"].as_f64());
+    assert!(
+        fpfh.zip(method).is_some_and(|(f, m)| f >= 1.0 && f <= m),
+        "{times}"
+    );
     args.method = Method::Bpnet;
     args.weights = Some(root.join("no_such_weights.rrw"));
     let e = run(&args, &mut || 0.0).unwrap_err();
@@ -323,7 +342,10 @@ fn the_stages_one_at_a_time_give_register_with_bit_for_bit() {
         .predict(&pair.source.points, &pair.target.points, &device)
         .unwrap();
     let coarse = pipeline::coarse_from_prediction(&p, opts.method, &prediction).unwrap();
-    assert_eq!(coarse, pipeline::coarse(&p, &opts, Some(n)).unwrap());
+    assert_eq!(
+        coarse,
+        pipeline::coarse(&p, &opts, Some(n), &mut || 0.0).unwrap()
+    );
     assert_eq!(coarse.correspondences, Some(prediction.correspondences));
     assert_eq!(coarse.matches.len(), prediction.matches.len());
     assert_eq!(coarse.alternatives.len(), prediction.alternatives.len());
@@ -334,7 +356,7 @@ fn the_stages_one_at_a_time_give_register_with_bit_for_bit() {
 
     // Without the network's pair the learned stage says what is missing.
     let bare = prepare(&model, &target, &opts).unwrap();
-    let err = pipeline::coarse(&bare, &opts, Some(n)).unwrap_err();
+    let err = pipeline::coarse(&bare, &opts, Some(n), &mut || 0.0).unwrap_err();
     assert!(err.to_string().contains("prepare_for"), "{err}");
 }
 
@@ -696,7 +718,10 @@ fn further_draws_of_the_network_input_add_hypotheses_and_keep_the_first_pose() {
             device: &device,
             prepare: &cfg,
         };
-        (pipeline::coarse(&p, &opts, Some(n)).unwrap(), p)
+        (
+            pipeline::coarse(&p, &opts, Some(n), &mut || 0.0).unwrap(),
+            p,
+        )
     };
     let (one, _) = coarse_with(1);
     let (three, p) = coarse_with(3);
