@@ -265,21 +265,13 @@ pub fn ransac_correspondences(
             *c = local_optimise(&scorer, c.0, c.1, options.refit_iterations.max(1));
         }
     }
-    let best = if top.len() > 1 {
-        top.iter()
+    // One candidate has nothing to rank; several are ranked by the scoring.
+    let best = match top.len() {
+        0 | 1 => top.first().copied(),
+        _ => top
+            .iter()
             .map(|&(t, fit)| (t, scorer.rank(&t, fit)))
-            .reduce(|a, b| if b.1.beats(&a.1) { b } else { a })
-            .map(|(t, ranked)| {
-                (
-                    t,
-                    Score {
-                        key: ranked.stats.fitness,
-                        ..ranked
-                    },
-                )
-            })
-    } else {
-        top.first().copied()
+            .reduce(|a, b| if b.1.beats(&a.1) { b } else { a }),
     };
     Ok(match best {
         Some((t, score)) => RegistrationResult::from_transform(t, score.stats, converged, itr),
@@ -366,14 +358,19 @@ impl<'a> Scorer<'a> {
         })
     }
 
-    /// Fitness, then RMSE.
-    fn fitness(&self, t: &RigidTransform) -> Score {
+    /// Fitness, then RMSE; `inlier(source index, target index)` for each inlier pair.
+    fn fitness_with(&self, t: &RigidTransform, inlier: impl FnMut(usize, usize)) -> Score {
         let nearest = |q| self.target_index.nearest_within(q);
-        let stats = inlier_stats_with(&self.source.points, nearest, t, self.max_d, |_, _| {});
+        let stats = inlier_stats_with(&self.source.points, nearest, t, self.max_d, inlier);
         Score {
             key: stats.fitness,
             stats,
         }
+    }
+
+    /// Fitness, then RMSE.
+    fn fitness(&self, t: &RigidTransform) -> Score {
+        self.fitness_with(t, |_, _| {})
     }
 
     /// [`Self::fitness`], with the inlier pairs (source point, its nearest target point) in
@@ -382,17 +379,12 @@ impl<'a> Scorer<'a> {
         out.source.clear();
         out.target.clear();
         let (source, target) = (&self.source.points, &self.target.points);
-        let nearest = |q| self.target_index.nearest_within(q);
-        let stats = inlier_stats_with(source, nearest, t, self.max_d, |i, j| {
+        self.fitness_with(t, |i, j| {
             if let (Some(&s), Some(&q)) = (source.get(i), target.get(j)) {
                 out.source.push(s);
                 out.target.push(q);
             }
-        });
-        Score {
-            key: stats.fitness,
-            stats,
-        }
+        })
     }
 
     /// A refitted candidate's rank by the [`RansacScoring`] (`fit`: its [`Self::fitness`]).

@@ -75,8 +75,7 @@ impl Method {
 
     /// The command-line name.
     pub fn name(self) -> &'static str {
-        let i = Self::ALL.iter().position(|&m| m == self).unwrap_or(0);
-        Self::NAMES.get(i).copied().unwrap_or("icp")
+        name_of(self, &Self::ALL, &Self::NAMES)
     }
 }
 
@@ -86,30 +85,47 @@ impl fmt::Display for Method {
     }
 }
 
-/// A name that is not a method (or refinement).
+/// A name that is not a method (or refinement, or RANSAC mode).
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 #[error("unknown {what} {given:?}; expected one of: {}", accepted.join(", "))]
 pub struct ParseMethodError {
-    /// `"method"` or `"refinement"`.
+    /// `"method"`, `"refinement"` or `"RANSAC mode"`.
     pub what: &'static str,
     pub given: String,
     pub accepted: &'static [&'static str],
+}
+
+/// The value of `all` named `s` in `names` (same order): case-insensitive, `_` accepted
+/// for `-`.
+fn parse_named<T: Copy>(
+    s: &str,
+    what: &'static str,
+    all: &[T],
+    names: &'static [&'static str],
+) -> Result<T, ParseMethodError> {
+    let key = s.trim().to_ascii_lowercase().replace('_', "-");
+    names
+        .iter()
+        .position(|&n| n == key)
+        .and_then(|i| all.get(i).copied())
+        .ok_or_else(|| ParseMethodError {
+            what,
+            given: s.to_owned(),
+            accepted: names,
+        })
+}
+
+/// The name of `value` in `names` (the order of `all`).
+fn name_of<T: PartialEq>(value: T, all: &[T], names: &[&'static str]) -> &'static str {
+    let i = all.iter().position(|v| *v == value).unwrap_or(0);
+    names.get(i).copied().unwrap_or("")
 }
 
 impl FromStr for Method {
     type Err = ParseMethodError;
     /// Case-insensitive; `_` is accepted for `-`.
     fn from_str(s: &str) -> Result<Self, Self::Err> {
-        let key = s.trim().to_ascii_lowercase().replace('_', "-");
-        Self::NAMES
-            .iter()
-            .position(|&n| n == key)
-            .and_then(|i| Self::ALL.get(i).copied())
-            .ok_or_else(|| ParseMethodError {
-                what: "method",
-                given: s.to_owned(),
-                accepted: &Self::NAMES,
-            })
+        parse_named(s, "method", &Self::ALL, &Self::NAMES)
     }
 }
 
@@ -125,30 +141,21 @@ pub enum Refine {
 }
 
 impl Refine {
+    /// Every refinement, in the order of [`Refine::NAMES`].
+    pub const ALL: [Refine; 2] = [Self::Icp, Self::IcpFlips];
     pub const NAMES: [&'static str; 2] = ["icp", "icp-flips"];
 }
 
 impl FromStr for Refine {
     type Err = ParseMethodError;
     fn from_str(s: &str) -> Result<Self, Self::Err> {
-        match s.trim().to_ascii_lowercase().replace('_', "-").as_str() {
-            "icp" => Ok(Self::Icp),
-            "icp-flips" => Ok(Self::IcpFlips),
-            _ => Err(ParseMethodError {
-                what: "refinement",
-                given: s.to_owned(),
-                accepted: &Self::NAMES,
-            }),
-        }
+        parse_named(s, "refinement", &Self::ALL, &Self::NAMES)
     }
 }
 
 impl fmt::Display for Refine {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(match self {
-            Self::Icp => "icp",
-            Self::IcpFlips => "icp-flips",
-        })
+        f.write_str(name_of(*self, &Self::ALL, &Self::NAMES))
     }
 }
 
@@ -166,29 +173,20 @@ pub enum RansacMode {
 }
 
 impl RansacMode {
+    /// Every mode, in the order of [`RansacMode::NAMES`].
+    pub const ALL: [RansacMode; 2] = [Self::Lo, Self::Open3d];
     pub const NAMES: [&'static str; 2] = ["lo", "open3d"];
 }
 
 impl FromStr for RansacMode {
     type Err = ParseMethodError;
     fn from_str(s: &str) -> Result<Self, Self::Err> {
-        match s.trim().to_ascii_lowercase().as_str() {
-            "lo" => Ok(Self::Lo),
-            "open3d" => Ok(Self::Open3d),
-            _ => Err(ParseMethodError {
-                what: "RANSAC mode",
-                given: s.to_owned(),
-                accepted: &Self::NAMES,
-            }),
-        }
+        parse_named(s, "RANSAC mode", &Self::ALL, &Self::NAMES)
     }
 }
 
 impl fmt::Display for RansacMode {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(match self {
-            Self::Lo => "lo",
-            Self::Open3d => "open3d",
-        })
+        f.write_str(name_of(*self, &Self::ALL, &Self::NAMES))
     }
 }

@@ -38,6 +38,16 @@ fn method_names_parse_and_list_the_accepted_ones() {
     assert_eq!("ICP_flips".parse::<Refine>(), Ok(Refine::IcpFlips));
     assert_eq!(Refine::IcpFlips.to_string(), "icp-flips");
     assert!("fgr".parse::<Refine>().is_err());
+    for (name, m) in RansacMode::NAMES.iter().zip(RansacMode::ALL) {
+        assert_eq!(name.parse::<RansacMode>(), Ok(m));
+        assert_eq!(m.to_string(), *name);
+    }
+    assert_eq!(" Open3D ".parse::<RansacMode>(), Ok(RansacMode::Open3d));
+    let e = "prosac".parse::<RansacMode>().unwrap_err().to_string();
+    assert!(
+        e.contains("RANSAC mode \"prosac\"") && e.contains("lo, open3d"),
+        "{e}"
+    );
 }
 
 #[test]
