@@ -9,6 +9,7 @@ use rand_pcg::Pcg64Mcg;
 
 use super::assign::{MATCH_THRESHOLD, ground_truth_assignment};
 use super::corpus::Corpus;
+use super::occlusion::OcclusionConfig;
 use super::pair_source::PairSource;
 use super::pose::{PoseSampler, RotationRange};
 use super::render_pair::{CameraConfig, RenderedView, ViewRenderer};
@@ -31,6 +32,8 @@ pub struct PairConfig {
     pub camera: CameraConfig,
     /// Sensor model of the target. Default: none (clean render, as the reference).
     pub sensor: SensorConfig,
+    /// Occluders cut into the target ([`super::occlusion`]). Default: none (the reference).
+    pub occlusion: OcclusionConfig,
     /// Rotations of the object. Default [`RotationRange::Full`], the reference's Euler box
     /// (x, z in ±180°, y in ±90°); [`RotationRange::UniformSo3`] for Haar-uniform poses.
     pub rotation: RotationRange,
@@ -74,6 +77,7 @@ impl Default for PairConfig {
         Self {
             camera: CameraConfig::default(),
             sensor: SensorConfig::default(),
+            occlusion: OcclusionConfig::default(),
             rotation: RotationRange::Full,
             surface_samples: 4096,
             source_visibility: SourceVisibility::default(),
@@ -131,6 +135,7 @@ impl PairConfig {
             "match_threshold",
             "must be positive",
         )?;
+        self.occlusion.validate()?;
         check(
             self.max_attempts > 0 && self.max_meshes > 0,
             "max_attempts/max_meshes",
@@ -227,9 +232,10 @@ impl<S: MeshProvider> PairGenerator<S> {
         let mut found: Option<(RenderedView, _)> = None;
         for _ in 0..cfg.max_attempts {
             let pose = poses.sample(&mut self.rng);
-            let view = self
+            let mut view = self
                 .renderer
                 .render(&model, &pose, &cfg.sensor, &mut self.rng);
+            cfg.occlusion.apply(&mut view, &mut self.rng);
             let cut = cfg.reject_clipped && view.touches_border;
             clipped |= cut;
             best = best.max(view.cloud.len());

@@ -101,11 +101,14 @@ fn corpus(cfg: &RunConfig, split: &str) -> Result<Corpus, TrainError> {
 }
 
 /// Held-out pairs of unseen meshes (fixed seed: the same set across resumes), always in the
-/// full rotation range whatever range the run trains on.
+/// full rotation range whatever range the run trains on, and clean (no occluders, no sensor
+/// model) whatever the run trains with, so that every run's curve is on the same pairs.
 fn validation_pairs(cfg: &RunConfig) -> Result<Vec<TrainingPair>, TrainError> {
     let pair = PairConfig {
         seed: cfg.seed ^ 0x5EED_0F_5A11,
         rotation: crate::synth::RotationRange::Full,
+        occlusion: Default::default(),
+        sensor: Default::default(),
         ..cfg.pair
     };
     let mut g = PairGenerator::new(corpus(cfg, &cfg.val_split)?, pair)?;
@@ -175,6 +178,8 @@ pub fn run(cfg: &RunConfig, progress: &mut dyn FnMut(&Value)) -> Result<Option<V
         "init": cfg.init.as_ref().map(|p| p.display().to_string()),
         "shared_scale": cfg.pair.ablation.shared_scale,
         "voxelise": cfg.pair.ablation.voxelise,
+        "occlusion": cfg.pair.occlusion.probability,
+        "sensor": cfg.pair.sensor.is_active(),
     })
     .as_object()
     .cloned()

@@ -213,6 +213,8 @@ pub struct EvalRenderArgs {
     count: usize,
     #[command(flatten)]
     m: MethodArgs,
+    #[command(flatten)]
+    realism: crate::net_cmd::RealismArgs,
     /// Shared data directory.
     #[arg(long, default_value = "../shared/data")]
     data: PathBuf,
@@ -285,6 +287,8 @@ fn render(a: &EvalRenderArgs) -> Result<bool, String> {
     let cfg = PairConfig {
         rotation: RotationRange::Full,
         seed: a.m.seed ^ 0xE7A1_0000,
+        occlusion: a.realism.occlusion()?,
+        sensor: a.realism.sensor()?,
         ..PairConfig::default()
     };
     let mut g = PairGenerator::new(corpus, cfg).map_err(|e| e.to_string())?;

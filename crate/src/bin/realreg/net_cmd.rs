@@ -49,6 +49,38 @@ impl WidthArgs {
     }
 }
 
+/// Real-capture effects on rendered targets, shared by `train` and `eval render`: occluders
+/// and a depth-sensor model (both off by default, as the reference's clean renders).
+#[derive(Args, Clone, Debug, Default)]
+pub struct RealismArgs {
+    /// Probability that a rendered target is occluded (a half-plane or a disc hiding 20–80 %
+    /// of its silhouette, as clutter does on real data). 0: never (the reference).
+    #[arg(long, default_value_t = 0.0)]
+    occlusion: f32,
+    /// Depth-sensor model of the rendered target: none (clean, the reference) | kinect
+    /// (depth-dependent noise, 1 mm steps, no return at grazing angles and depth edges,
+    /// 0.5 % outliers; `SensorConfig::kinect_like`).
+    #[arg(long, default_value = "none")]
+    sensor: String,
+}
+
+impl RealismArgs {
+    pub fn occlusion(&self) -> Result<realreg::synth::OcclusionConfig, String> {
+        let o = realreg::synth::OcclusionConfig::with_probability(self.occlusion);
+        o.validate()
+            .map_err(|_| format!("--occlusion {}: must be in [0, 1]", self.occlusion))?;
+        Ok(o)
+    }
+
+    pub fn sensor(&self) -> Result<realreg::synth::SensorConfig, String> {
+        match self.sensor.as_str() {
+            "none" => Ok(realreg::synth::SensorConfig::default()),
+            "kinect" => Ok(realreg::synth::SensorConfig::kinect_like()),
+            other => Err(format!("--sensor {other:?}: expected none or kinect")),
+        }
+    }
+}
+
 /// The training recipe shared by `train` and `bench train`: network switches and the pairs.
 /// The defaults are the recipe of the shipped weights (`crate/weights/MODEL_CARD.md`); the
 /// paper's is `--points 1024,768 --edge xyz --sinkhorn-iters 50 --sinkhorn-absorb 10
@@ -92,6 +124,8 @@ pub struct RecipeArgs {
     /// Pairs per batch.
     #[arg(long, default_value_t = 8)]
     batch: usize,
+    #[command(flatten)]
+    realism: RealismArgs,
     /// Data-parallel workers: the batch is cut into this many parts, each part's forward and
     /// backward pass on its own thread, gradients summed; batch norm uses each part's
     /// statistics (so the count is part of the recipe). 1: the whole batch at once.
@@ -243,6 +277,8 @@ impl RecipeArgs {
             match_threshold: threshold,
             min_target_points: (m / 2).max(16),
             rotation,
+            occlusion: self.realism.occlusion()?,
+            sensor: self.realism.sensor()?,
             ablation: realreg::prep::PrepAblation {
                 shared_scale: !self.no_shared_scale,
                 voxelise: !self.no_voxel,
@@ -619,5 +655,35 @@ mod tests {
         apply_preset(&mut p, "prnet").unwrap();
         assert!(p.prnet.is_some() && p.bn == realreg::net::BnMode::Running);
         assert_eq!((p.emb_dims, p.edge_channels), (512, [64, 64, 128, 256]));
+    }
+
+    #[test]
+    fn realism_flags_are_off_by_default_and_checked() {
+        let off = RealismArgs {
+            occlusion: 0.0,
+            sensor: "none".into(),
+        };
+        assert!(!off.occlusion().unwrap().is_active());
+        assert!(!off.sensor().unwrap().is_active());
+        let on = RealismArgs {
+            occlusion: 0.5,
+            sensor: "kinect".into(),
+        };
+        assert_eq!(on.occlusion().unwrap().probability, 0.5);
+        assert_eq!(
+            on.sensor().unwrap(),
+            realreg::synth::SensorConfig::kinect_like()
+        );
+        let bad = RealismArgs {
+            occlusion: 1.5,
+            sensor: "lidar".into(),
+        };
+        let e = bad.occlusion().unwrap_err();
+        assert!(e.contains("--occlusion 1.5") && e.contains("[0, 1]"), "{e}");
+        let e = bad.sensor().unwrap_err();
+        assert!(
+            e.contains("\"lidar\"") && e.contains("none or kinect"),
+            "{e}"
+        );
     }
 }

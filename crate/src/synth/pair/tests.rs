@@ -334,3 +334,42 @@ fn degenerate_meshes_are_replaced_by_new_draws() {
         Err(SynthError::DegenerateMesh(_))
     ));
 }
+
+#[test]
+fn occluded_pairs_lose_the_chosen_share_and_keep_true_labels() {
+    let config = |occlusion| PairConfig {
+        keep_depth: true,
+        min_target_points: 64,
+        occlusion,
+        ..small_config(11)
+    };
+    let half = crate::synth::OcclusionConfig {
+        probability: 1.0,
+        min_hidden: 0.5,
+        max_hidden: 0.5,
+    };
+    let mesh = || vec![Mesh::cuboid(Vec3::new(3.0, 2.0, 1.0))];
+    let clean = PairGenerator::new(mesh(), config(Default::default()))
+        .unwrap()
+        .next_pair()
+        .unwrap();
+    let cut = PairGenerator::new(mesh(), config(half))
+        .unwrap()
+        .next_pair()
+        .unwrap();
+    // The pose is drawn before the occluder: the same view, half of its readings gone.
+    assert_eq!(cut.camera_from_model, clean.camera_from_model);
+    let seen = |p: &crate::synth::TrainingPair| p.depth.as_ref().unwrap().valid_count();
+    let n = seen(&clean);
+    assert_eq!(seen(&cut), n - (0.5 * n as f32).round() as usize);
+    assert!(cut.target_voxels < clean.target_voxels);
+    let moved = |s: Vec3| cut.target_from_source.apply_point(s);
+    for (i, j) in cut.assignment.pairs() {
+        assert!(moved(cut.source.points[i]).distance(cut.target.points[j]) < MATCH_THRESHOLD);
+    }
+    assert!(
+        cut.assignment.matches() > 20,
+        "{}",
+        cut.assignment.matches()
+    );
+}
