@@ -21,6 +21,7 @@ pub struct PairResult {
     pub trans_err: f32,
     /// Before refinement (the method's own pose).
     pub coarse_rot_err_deg: f32,
+    pub coarse_trans_err: f32,
     /// [`crate::register::Registered::confidence`] (0 on error).
     pub confidence: f32,
     pub time_ms: f64,
@@ -34,6 +35,7 @@ pub struct PairEval {
     pub rotation_map: Vec<(f32, f32)>,
     pub coarse_rotation_map: Vec<(f32, f32)>,
     pub translation_map: Vec<(f32, f32)>,
+    pub coarse_translation_map: Vec<(f32, f32)>,
     pub median_rot_err_deg: f32,
     pub median_trans_err: f32,
     pub failures: usize,
@@ -73,13 +75,12 @@ pub fn eval_pairs(
             Ok(r) => {
                 let gt = &p.target_from_source;
                 let best = &r.best().target_from_source;
+                let coarse = &r.result.target_from_source;
                 PairResult {
                     rot_err_deg: rotation_error_deg(best.rotation, gt.rotation),
                     trans_err: (best.translation - gt.translation).length(),
-                    coarse_rot_err_deg: rotation_error_deg(
-                        r.result.target_from_source.rotation,
-                        gt.rotation,
-                    ),
+                    coarse_rot_err_deg: rotation_error_deg(coarse.rotation, gt.rotation),
+                    coarse_trans_err: (coarse.translation - gt.translation).length(),
                     confidence: r.confidence,
                     time_ms,
                     error: None,
@@ -89,6 +90,7 @@ pub fn eval_pairs(
                 rot_err_deg: 180.0,
                 trans_err: f32::INFINITY,
                 coarse_rot_err_deg: 180.0,
+                coarse_trans_err: f32::INFINITY,
                 confidence: 0.0,
                 time_ms,
                 error: Some(e.to_string()),
@@ -103,6 +105,7 @@ fn summarise(results: Vec<PairResult>) -> PairEval {
     let rot: Vec<f32> = results.iter().map(|r| r.rot_err_deg).collect();
     let coarse: Vec<f32> = results.iter().map(|r| r.coarse_rot_err_deg).collect();
     let trans: Vec<f32> = results.iter().map(|r| r.trans_err).collect();
+    let coarse_trans: Vec<f32> = results.iter().map(|r| r.coarse_trans_err).collect();
     let mut times: Vec<f64> = results.iter().map(|r| r.time_ms).collect();
     times.sort_by(f64::total_cmp);
     PairEval {
@@ -119,6 +122,10 @@ fn summarise(results: Vec<PairResult>) -> PairEval {
             .iter()
             .map(|&t| (t, fraction_below(&trans, t)))
             .collect(),
+        coarse_translation_map: TRANSLATION_THRESHOLDS
+            .iter()
+            .map(|&t| (t, fraction_below(&coarse_trans, t)))
+            .collect(),
         median_rot_err_deg: median_f32(rot),
         median_trans_err: median_f32(trans),
         failures: results.iter().filter(|r| r.error.is_some()).count(),
@@ -129,16 +136,16 @@ fn summarise(results: Vec<PairResult>) -> PairEval {
 
 /// One row of the paper's table layout: `method | 5° 10° 15° 20° 25° 30° | t thresholds`.
 pub fn table_row(label: &str, e: &PairEval, coarse: bool) -> String {
-    let m = if coarse {
-        &e.coarse_rotation_map
+    let (rot, trans) = if coarse {
+        (&e.coarse_rotation_map, &e.coarse_translation_map)
     } else {
-        &e.rotation_map
+        (&e.rotation_map, &e.translation_map)
     };
     let mut s = format!("| {label} |");
-    for (_, v) in m {
+    for (_, v) in rot {
         s.push_str(&format!(" {v:.2} |"));
     }
-    for (_, v) in &e.translation_map {
+    for (_, v) in trans {
         s.push_str(&format!(" {v:.2} |"));
     }
     s
@@ -169,6 +176,7 @@ mod tests {
             rot_err_deg: rot,
             trans_err: rot / 100.0,
             coarse_rot_err_deg: rot,
+            coarse_trans_err: rot / 50.0,
             confidence: 0.5,
             time_ms: 1.0,
             error: None,
@@ -180,5 +188,11 @@ mod tests {
         assert_eq!(e.translation_map[0], (0.01, 0.0));
         assert_eq!(e.translation_map[2], (0.1, 0.25));
         assert!(table_row("x", &e, false).starts_with("| x | 0.25 | 0.25 | 0.50 |"));
+        // The coarse row reads the coarse errors, translation included.
+        assert_eq!(e.coarse_translation_map[1], (0.05, 0.25));
+        assert_eq!(e.translation_map[1], (0.05, 0.25));
+        assert_eq!(e.coarse_translation_map[3], (0.2, 0.25));
+        assert_eq!(e.translation_map[3], (0.2, 0.5));
+        assert!(table_row("x", &e, true).ends_with("| 0.00 | 0.25 | 0.25 | 0.25 |"));
     }
 }
