@@ -159,7 +159,11 @@ export interface RegistrationResult extends PoseResult {
   matches?: Float32Array;
   /** The method's pose before refinement (when refined). */
   coarse?: PoseResult;
-  timingsMs: { prepare: number; method: number; refine: number; total: number };
+  /**
+   * Milliseconds by stage; `total` = prepare + method + refine. `fpfh`: the FPFH features of
+   * the methods that use them (RANSAC, FGR, TEASER++), part of `method`; absent otherwise.
+   */
+  timingsMs: { prepare: number; method: number; refine: number; total: number; fpfh?: number };
 }
 
 /** Where weights come from: bytes, a URL (fetched; in node also a file path or file URL),

@@ -39,6 +39,7 @@ test("ICP from a start 5° / 10 mm off GT lands within ADD-0.1d", async () => {
   assert.equal(r.maxCorrespondenceDistance, 20);
   assert.ok(r.modelPoints > r.targetPoints && r.targetPoints > 300);
   assert.ok(r.timingsMs.total > 0 && r.timingsMs.method > 0);
+  assert.equal(r.timingsMs.fpfh, undefined, "ICP computes no FPFH");
   // cameraFromModel is column-major and agrees with the BOP rotation / translation.
   assert.ok(isRigid(r.cameraFromModel));
   const m = r.cameraFromModel;
@@ -79,6 +80,9 @@ test("the global classical methods run on the real frame (accuracy as it comes)"
     try {
       const r = await reg.register(o.mesh, o.points, opts);
       assert.ok(isRigid(r.cameraFromModel), method);
+      // FPFH's time is reported apart, as part of the method's.
+      const t = r.timingsMs;
+      assert.ok(t.fpfh > 0 && t.fpfh <= t.method, `${method}: fpfh ${t.fpfh} ms of ${t.method}`);
     } catch (e) {
       assert.equal(e.code, "REGISTRATION_FAILED", `${method}: ${e.message}`);
     }

@@ -319,12 +319,15 @@ impl Job {
         };
         let confidence = r.confidence;
         let t = &self.timings;
-        let timings = Obj::new()
+        let mut timings = Obj::new()
             .set("prepare", t.prepare)
             .set("method", t.method)
             .set("refine", t.refine)
-            .set("total", t.prepare + t.method + t.refine)
-            .done();
+            .set("total", t.prepare + t.method + t.refine);
+        if let Some(fpfh) = r.fpfh_ms {
+            timings = timings.set("fpfh", fpfh); // part of `method`
+        }
+        let timings = timings.done();
         let mut o = result_object(r.best())
             .set("method", self.opts.method.name())
             .set(
