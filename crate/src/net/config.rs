@@ -60,6 +60,9 @@ pub enum EdgeFeatures {
     /// Rotation-invariant point-pair features of each edge ([`super::invariant`]): the whole
     /// network becomes invariant to the pose of either cloud.
     Invariant,
+    /// The invariant features and a chirality channel that changes sign under a reflection
+    /// ([`super::invariant::chiral_edge_features`]): invariant to rotations, not to mirrors.
+    Chiral,
 }
 
 impl EdgeFeatures {
@@ -68,6 +71,7 @@ impl EdgeFeatures {
         match self {
             EdgeFeatures::Xyz => 6,
             EdgeFeatures::Invariant => super::invariant::CHANNELS,
+            EdgeFeatures::Chiral => super::invariant::CHIRAL_CHANNELS,
         }
     }
 
@@ -75,6 +79,7 @@ impl EdgeFeatures {
         match self {
             EdgeFeatures::Xyz => "xyz",
             EdgeFeatures::Invariant => "invariant",
+            EdgeFeatures::Chiral => "chiral",
         }
     }
 }

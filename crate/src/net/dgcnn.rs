@@ -10,7 +10,7 @@ use glam::Vec3;
 
 use super::config::EdgeFeatures;
 use super::host::{self, Matrix};
-use super::invariant::{CHANNELS as INVARIANT_CHANNELS, invariant_edge_features};
+use super::invariant::{chiral_edge_features, invariant_edge_features};
 use super::norm::{BatchNorm, NormConfig};
 use super::vector;
 use crate::knn::KdIndex;
@@ -41,8 +41,8 @@ pub fn graph_tensor(clouds: &[&[Vec3]], k: usize, device: &Device) -> Tensor<3, 
     graph_tensors(clouds, k, EdgeFeatures::Xyz, device).0
 }
 
-/// The graphs `[B, N, k]` of a batch of clouds and, for [`EdgeFeatures::Invariant`], their
-/// host-computed invariant edge features `[B, N, k, C]`.
+/// The graphs `[B, N, k]` of a batch of clouds and, for [`EdgeFeatures::Invariant`] and
+/// [`EdgeFeatures::Chiral`], their host-computed edge features `[B, N, k, C]`.
 pub fn graph_tensors(
     clouds: &[&[Vec3]],
     k: usize,
@@ -53,14 +53,19 @@ pub fn graph_tensors(
     let graphs: Vec<Vec<i64>> = clouds.iter().map(|c| host_knn_graph(c, k)).collect();
     let features = match edges {
         EdgeFeatures::Xyz => None,
-        EdgeFeatures::Invariant => {
+        EdgeFeatures::Invariant | EdgeFeatures::Chiral => {
+            let of = if edges == EdgeFeatures::Chiral {
+                chiral_edge_features
+            } else {
+                invariant_edge_features
+            };
             let flat: Vec<f32> = clouds
                 .iter()
                 .zip(&graphs)
-                .flat_map(|(c, g)| invariant_edge_features(c, g, k))
+                .flat_map(|(c, g)| of(c, g, k))
                 .collect();
             Some(Tensor::from_data(
-                TensorData::new(flat, [clouds.len(), n, k, INVARIANT_CHANNELS]),
+                TensorData::new(flat, [clouds.len(), n, k, edges.channels()]),
                 device,
             ))
         }

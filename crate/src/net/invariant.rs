@@ -17,6 +17,17 @@
 //! | 6 | `s_j / s_i` |
 //! | 7 | `‖x_j − m_i‖ / s_i`, the neighbour's distance to the centroid of `i`'s neighbourhood |
 //!
+//! | 8 (`edge = chiral` only) | `(n_i × n_j') · d̂`, `n_j' = n_j · sign(n_i · n_j)`: the twist of the normal field along the edge |
+//!
+//! Channels 0–7 are also unchanged by a **reflection**, so on an object with a mirror plane a
+//! point and its mirror image get the same descriptor by construction (the coarse errors of
+//! the network trained on them lean to flips: `BENCHMARKS.md` "Occluded, noisy renders").
+//! Channel 8 is the one that changes sign under a reflection: a triple product of the edge
+//! and the two normals, with the normals' common sign cancelling in the cross product and
+//! their relative sign fixed by `n_i · n_j ≥ 0` (neighbours on a smooth surface), so it needs
+//! no orientation convention either. It is zero along principal directions and on spheres
+//! and planes (which are mirror symmetric at every point) and signed where the normals twist.
+//!
 //! Lengths are divided by the neighbourhood spread `s_i = √(λ₁ + λ₂ + λ₃)`, so the features
 //! do not depend on the sampling density either: a source sampled on the whole surface and
 //! a target of a partial view have different point spacings (guideline 5 fixes the voxel,
@@ -30,8 +41,11 @@
 use glam::{DVec3, Vec3};
 use nalgebra::Matrix3;
 
-/// Channels per edge.
+/// Channels per edge (`edge = invariant`).
 pub const CHANNELS: usize = 8;
+
+/// Channels per edge with the chirality channel (`edge = chiral`).
+pub const CHIRAL_CHANNELS: usize = CHANNELS + 1;
 
 /// Per-point local geometry: unit normal (sign arbitrary), surface variation, spread, centroid.
 #[derive(Clone, Copy, Debug)]
@@ -86,6 +100,17 @@ fn local_geometry(points: &[DVec3], neighbours: &[i64]) -> Local {
 /// `graph` (`[N, k]`, as [`super::dgcnn::host_knn_graph`] returns it). Indices out of range
 /// (not produced by the graph builder) are treated as self-loops.
 pub fn invariant_edge_features(points: &[Vec3], graph: &[i64], k: usize) -> Vec<f32> {
+    edge_features_of(points, graph, k, false)
+}
+
+/// [`invariant_edge_features`] with the chirality channel 8 appended to every edge:
+/// `[N, k, CHIRAL_CHANNELS]` row-major. Unchanged by rotations, translations and scale; its
+/// last channel changes sign under a reflection.
+pub fn chiral_edge_features(points: &[Vec3], graph: &[i64], k: usize) -> Vec<f32> {
+    edge_features_of(points, graph, k, true)
+}
+
+fn edge_features_of(points: &[Vec3], graph: &[i64], k: usize, chiral: bool) -> Vec<f32> {
     let n = points.len();
     let p: Vec<DVec3> = points.iter().map(|v| v.as_dvec3()).collect();
     let safe = |i: usize, j: i64| -> usize {
@@ -104,7 +129,8 @@ pub fn invariant_edge_features(points: &[Vec3], graph: &[i64], k: usize) -> Vec<
         })
         .collect();
     let local: Vec<Local> = rows.iter().map(|r| local_geometry(&p, r)).collect();
-    let mut out = Vec::with_capacity(n * k * CHANNELS);
+    let channels = if chiral { CHIRAL_CHANNELS } else { CHANNELS };
+    let mut out = Vec::with_capacity(n * k * channels);
     for i in 0..n {
         let li = local[i];
         for &j in &rows[i] {
@@ -128,6 +154,14 @@ pub fn invariant_edge_features(points: &[Vec3], graph: &[i64], k: usize) -> Vec<
                 (lj.spread * inv_s).min(100.0) as f32,
                 ((p[j] - li.centroid).length() * inv_s) as f32,
             ]);
+            if chiral {
+                let nj = if li.normal.dot(lj.normal) < 0.0 {
+                    -lj.normal
+                } else {
+                    lj.normal
+                };
+                out.push(li.normal.cross(nj).dot(dir) as f32);
+            }
         }
     }
     out
@@ -166,6 +200,73 @@ mod tests {
         assert_eq!(a.len(), 200 * k * CHANNELS);
         let worst = max_abs_diff(&a, &b);
         assert!(worst < 1e-4, "largest change {worst}");
+    }
+
+    #[test]
+    fn chiral_features_do_not_change_under_a_rigid_motion_and_flip_sign_in_a_mirror() {
+        // A twisted surface (a helicoid-like sheet), so the normals twist along edges.
+        let pts: Vec<Vec3> = (0..300)
+            .map(|i| {
+                let (u, v) = ((i % 20) as f32 * 0.1, (i / 20) as f32 * 0.1 - 0.7);
+                Vec3::new(
+                    v * (2.0 * u).cos(),
+                    v * (2.0 * u).sin(),
+                    0.8 * u + 0.1 * v * v,
+                )
+            })
+            .collect();
+        let k = 10;
+        let graph = host_knn_graph(&pts, k);
+        let a = chiral_edge_features(&pts, &graph, k);
+        assert_eq!(a.len(), 300 * k * CHIRAL_CHANNELS);
+        // The first eight channels are the invariant features.
+        let plain = invariant_edge_features(&pts, &graph, k);
+        for (e, p) in a.chunks(CHIRAL_CHANNELS).zip(plain.chunks(CHANNELS)) {
+            assert_eq!(&e[..CHANNELS], p);
+        }
+        let q = Quat::from_axis_angle(Vec3::new(-0.2, 0.9, 0.4).normalize(), 1.9);
+        let moved: Vec<Vec3> = pts
+            .iter()
+            .map(|&p| q * p + Vec3::new(-2.0, 4.0, 1.0))
+            .collect();
+        let b = chiral_edge_features(&moved, &graph, k);
+        let worst = max_abs_diff(&a, &b);
+        assert!(worst < 1e-4, "largest change under a rotation {worst}");
+        // A mirror (x -> -x): channels 0-7 stay, channel 8 changes sign.
+        let mirrored: Vec<Vec3> = pts.iter().map(|&p| Vec3::new(-p.x, p.y, p.z)).collect();
+        let m = chiral_edge_features(&mirrored, &graph, k);
+        let mut largest_twist = 0.0f32;
+        for (e, f) in a.chunks(CHIRAL_CHANNELS).zip(m.chunks(CHIRAL_CHANNELS)) {
+            for c in 0..CHANNELS {
+                assert!(
+                    (e[c] - f[c]).abs() < 1e-4,
+                    "channel {c} changed in the mirror"
+                );
+            }
+            assert!(
+                (e[CHANNELS] + f[CHANNELS]).abs() < 1e-4,
+                "twist kept its sign"
+            );
+            largest_twist = largest_twist.max(e[CHANNELS].abs());
+        }
+        assert!(
+            largest_twist > 0.01,
+            "a twisted sheet has no twist: {largest_twist}"
+        );
+    }
+
+    #[test]
+    fn a_plane_has_no_twist() {
+        let pts: Vec<Vec3> = (0..100)
+            .map(|i| Vec3::new((i % 10) as f32 * 0.1, (i / 10) as f32 * 0.13, 0.0))
+            .collect();
+        let k = 8;
+        let f = chiral_edge_features(&pts, &host_knn_graph(&pts, k), k);
+        let worst = f
+            .chunks(CHIRAL_CHANNELS)
+            .map(|e| e[CHANNELS].abs())
+            .fold(0.0, f32::max);
+        assert!(worst < 1e-6, "twist on a plane {worst}");
     }
 
     #[test]

@@ -102,8 +102,9 @@ pub struct RecipeArgs {
     /// Label match distance, normalised units (default: 0.05 scaled as the voxel).
     #[arg(long)]
     match_threshold: Option<f32>,
-    /// DGCNN's first-layer edge features: xyz (the reference) | invariant (`--edge` is the
-    /// old name).
+    /// DGCNN's first-layer edge features: xyz (the reference) | invariant (rotation- and
+    /// mirror-invariant point-pair features) | chiral (invariant plus a channel that changes
+    /// sign in a mirror). `--edge` is the old name.
     #[arg(long = "edge-features", alias = "edge", default_value = "invariant")]
     edge: String,
     /// Sinkhorn iterations (the reference: 50).
@@ -426,12 +427,15 @@ pub fn bench_train(args: &BenchTrainArgs) -> Result<bool, String> {
     Ok(true)
 }
 
-/// `xyz | invariant` for the option `flag`.
+/// `xyz | invariant | chiral` for the option `flag`.
 fn parse_edge_features(flag: &str, s: &str) -> Result<EdgeFeatures, String> {
     match s {
         "xyz" => Ok(EdgeFeatures::Xyz),
         "invariant" => Ok(EdgeFeatures::Invariant),
-        other => Err(format!("{flag} {other:?}: expected xyz or invariant")),
+        "chiral" => Ok(EdgeFeatures::Chiral),
+        other => Err(format!(
+            "{flag} {other:?}: expected xyz, invariant or chiral"
+        )),
     }
 }
 
