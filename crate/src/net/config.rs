@@ -66,6 +66,9 @@ pub enum EdgeFeatures {
 }
 
 impl EdgeFeatures {
+    /// Every kind, in the order the command line lists them.
+    pub const ALL: [EdgeFeatures; 3] = [Self::Xyz, Self::Invariant, Self::Chiral];
+
     /// Input channels of the first edge convolution.
     pub fn channels(self) -> usize {
         match self {

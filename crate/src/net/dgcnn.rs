@@ -51,25 +51,22 @@ pub fn graph_tensors(
 ) -> (Tensor<3, Int>, Option<Tensor<4>>) {
     let n = clouds.first().map_or(0, |c| c.len());
     let graphs: Vec<Vec<i64>> = clouds.iter().map(|c| host_knn_graph(c, k)).collect();
-    let features = match edges {
+    let host_features: Option<fn(&[Vec3], &[i64], usize) -> Vec<f32>> = match edges {
         EdgeFeatures::Xyz => None,
-        EdgeFeatures::Invariant | EdgeFeatures::Chiral => {
-            let of = if edges == EdgeFeatures::Chiral {
-                chiral_edge_features
-            } else {
-                invariant_edge_features
-            };
-            let flat: Vec<f32> = clouds
-                .iter()
-                .zip(&graphs)
-                .flat_map(|(c, g)| of(c, g, k))
-                .collect();
-            Some(Tensor::from_data(
-                TensorData::new(flat, [clouds.len(), n, k, edges.channels()]),
-                device,
-            ))
-        }
+        EdgeFeatures::Invariant => Some(invariant_edge_features),
+        EdgeFeatures::Chiral => Some(chiral_edge_features),
     };
+    let features = host_features.map(|of| {
+        let flat: Vec<f32> = clouds
+            .iter()
+            .zip(&graphs)
+            .flat_map(|(c, g)| of(c, g, k))
+            .collect();
+        Tensor::from_data(
+            TensorData::new(flat, [clouds.len(), n, k, edges.channels()]),
+            device,
+        )
+    });
     let flat: Vec<i64> = graphs.into_iter().flatten().collect();
     (
         Tensor::from_data(TensorData::new(flat, [clouds.len(), n, k]), device),

@@ -256,20 +256,6 @@ mod tests {
     }
 
     #[test]
-    fn a_plane_has_no_twist() {
-        let pts: Vec<Vec3> = (0..100)
-            .map(|i| Vec3::new((i % 10) as f32 * 0.1, (i / 10) as f32 * 0.13, 0.0))
-            .collect();
-        let k = 8;
-        let f = chiral_edge_features(&pts, &host_knn_graph(&pts, k), k);
-        let worst = f
-            .chunks(CHIRAL_CHANNELS)
-            .map(|e| e[CHANNELS].abs())
-            .fold(0.0, f32::max);
-        assert!(worst < 1e-6, "twist on a plane {worst}");
-    }
-
-    #[test]
     fn features_do_not_change_with_scale() {
         let pts = blob(150);
         let k = 10;
@@ -282,17 +268,25 @@ mod tests {
     }
 
     #[test]
-    fn a_plane_has_zero_variation_and_edges_in_the_tangent_plane() {
+    fn a_plane_has_zero_variation_no_twist_and_edges_in_the_tangent_plane() {
         let pts: Vec<Vec3> = (0..100)
             .map(|i| Vec3::new((i % 10) as f32 * 0.1, (i / 10) as f32 * 0.1, 0.0))
             .collect();
         let k = 8;
-        let f = invariant_edge_features(&pts, &host_knn_graph(&pts, k), k);
+        let graph = host_knn_graph(&pts, k);
+        let f = invariant_edge_features(&pts, &graph, k);
         for e in f.chunks(CHANNELS) {
             assert!(e[1] < 1e-5 && e[2] < 1e-5, "edge leaves the plane: {e:?}");
             assert!((e[3] - 1.0).abs() < 1e-5, "normals differ: {e:?}");
             assert!(e[4] < 1e-6 && e[5] < 1e-6);
         }
+        // Nor do the normals twist: the chirality channel is zero.
+        let chiral = chiral_edge_features(&pts, &graph, k);
+        let worst = chiral
+            .chunks(CHIRAL_CHANNELS)
+            .map(|e| e[CHANNELS].abs())
+            .fold(0.0, f32::max);
+        assert!(worst < 1e-6, "twist on a plane {worst}");
     }
 
     #[test]

@@ -19,12 +19,21 @@ fn lmo() -> (PointCloud, PointCloud, RigidTransform) {
     )
 }
 
+/// Every name of `names` parses to the value of `all` at its place and prints back as itself.
+fn assert_names_round_trip<T>(names: &[&str], all: &[T])
+where
+    T: std::str::FromStr<Err = ParseMethodError> + std::fmt::Display + PartialEq + std::fmt::Debug,
+{
+    assert_eq!(names.len(), all.len());
+    for (name, v) in names.iter().zip(all) {
+        assert_eq!(name.parse::<T>().as_ref(), Ok(v));
+        assert_eq!(v.to_string(), *name);
+    }
+}
+
 #[test]
 fn method_names_parse_and_list_the_accepted_ones() {
-    for (name, m) in Method::NAMES.iter().zip(Method::ALL) {
-        assert_eq!(name.parse::<Method>(), Ok(m));
-        assert_eq!(m.to_string(), *name);
-    }
+    assert_names_round_trip(&Method::NAMES, &Method::ALL);
     assert_eq!("ICP_Plane".parse::<Method>(), Ok(Method::IcpPlane));
     let e = "sift".parse::<Method>().unwrap_err().to_string();
     assert!(
@@ -36,12 +45,9 @@ fn method_names_parse_and_list_the_accepted_ones() {
     );
     assert_eq!("icp".parse::<Refine>(), Ok(Refine::Icp));
     assert_eq!("ICP_flips".parse::<Refine>(), Ok(Refine::IcpFlips));
-    assert_eq!(Refine::IcpFlips.to_string(), "icp-flips");
+    assert_names_round_trip(&Refine::NAMES, &Refine::ALL);
     assert!("fgr".parse::<Refine>().is_err());
-    for (name, m) in RansacMode::NAMES.iter().zip(RansacMode::ALL) {
-        assert_eq!(name.parse::<RansacMode>(), Ok(m));
-        assert_eq!(m.to_string(), *name);
-    }
+    assert_names_round_trip(&RansacMode::NAMES, &RansacMode::ALL);
     assert_eq!(" Open3D ".parse::<RansacMode>(), Ok(RansacMode::Open3d));
     let e = "prosac".parse::<RansacMode>().unwrap_err().to_string();
     assert!(

@@ -429,14 +429,10 @@ pub fn bench_train(args: &BenchTrainArgs) -> Result<bool, String> {
 
 /// `xyz | invariant | chiral` for the option `flag`.
 fn parse_edge_features(flag: &str, s: &str) -> Result<EdgeFeatures, String> {
-    match s {
-        "xyz" => Ok(EdgeFeatures::Xyz),
-        "invariant" => Ok(EdgeFeatures::Invariant),
-        "chiral" => Ok(EdgeFeatures::Chiral),
-        other => Err(format!(
-            "{flag} {other:?}: expected xyz, invariant or chiral"
-        )),
-    }
+    EdgeFeatures::ALL
+        .into_iter()
+        .find(|e| e.name() == s)
+        .ok_or_else(|| format!("{flag} {s:?}: expected xyz, invariant or chiral"))
 }
 
 /// `hard | ransac | weighted`.
@@ -659,6 +655,18 @@ mod tests {
         apply_preset(&mut p, "prnet").unwrap();
         assert!(p.prnet.is_some() && p.bn == realreg::net::BnMode::Running);
         assert_eq!((p.emb_dims, p.edge_channels), (512, [64, 64, 128, 256]));
+    }
+
+    #[test]
+    fn edge_feature_names_round_trip_and_unknown_ones_are_named() {
+        for e in EdgeFeatures::ALL {
+            assert_eq!(parse_edge_features("--edge-features", e.name()), Ok(e));
+        }
+        let err = parse_edge_features("--edge-features", "ppf").unwrap_err();
+        assert_eq!(
+            err,
+            "--edge-features \"ppf\": expected xyz, invariant or chiral"
+        );
     }
 
     #[test]
