@@ -9,6 +9,7 @@
 //! readback. Weights travel as [`weights`] files (a header naming the preset, sizes and a
 //! checksum, then burn's record).
 
+pub mod average;
 // Benchmarks: only the CLI (`realreg bench …`) and the wasm `bench` exports compile them.
 #[cfg(any(feature = "bench", feature = "cli"))]
 pub mod bench;

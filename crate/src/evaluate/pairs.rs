@@ -1,10 +1,16 @@
 //! `realreg eval render` and `realreg eval modelnet`: a method run through the product's
 //! registration entry point ([`crate::register::register_with`]) on synthetic pairs with a
 //! known pose — rendered depth of held-out meshes, or ModelNet40 partial-to-partial crops —
-//! summarised as the paper's accuracy curves (rotation mAP at 5°…30°, translation mAP).
+//! summarised as the paper's accuracy curves (rotation mAP at 5°…30°, translation mAP) and,
+//! as on real data, the share of poses within ADD-0.1d (and ADD-S-0.1d, in the JSON: a
+//! symmetric object turned by its symmetry fails ADD but passes ADD-S — as does, on a whole
+//! model cloud, nearly any pose near the right place, so ADD-S is a lenient measure here).
 
 use serde::Serialize;
 
+use glam::Vec3;
+
+use crate::eval::add::{ADD_FRACTION, add, add_s, model_diameter};
 use crate::eval::metrics::rotation_error_deg;
 use crate::register::{NetRef, RegisterOptions, register_with};
 use crate::synth::TrainingPair;
@@ -22,6 +28,12 @@ pub struct PairResult {
     /// Before refinement (the method's own pose).
     pub coarse_rot_err_deg: f32,
     pub coarse_trans_err: f32,
+    /// ADD and ADD-S ([`crate::eval::add`]) of the final and of the coarse pose on the model
+    /// cloud, in units of its diameter (NaN on error).
+    pub add_d: f32,
+    pub add_s_d: f32,
+    pub coarse_add_d: f32,
+    pub coarse_add_s_d: f32,
     /// [`crate::register::Registered::confidence`] (0 on error).
     pub confidence: f32,
     pub time_ms: f64,
@@ -36,6 +48,12 @@ pub struct PairEval {
     pub coarse_rotation_map: Vec<(f32, f32)>,
     pub translation_map: Vec<(f32, f32)>,
     pub coarse_translation_map: Vec<(f32, f32)>,
+    /// Shares of the pairs with ADD / ADD-S below [`ADD_FRACTION`] of the model cloud's
+    /// diameter: final pose, then coarse.
+    pub add_ok: f32,
+    pub add_s_ok: f32,
+    pub coarse_add_ok: f32,
+    pub coarse_add_s_ok: f32,
     pub median_rot_err_deg: f32,
     pub median_trans_err: f32,
     pub failures: usize,
@@ -45,6 +63,23 @@ pub struct PairEval {
 
 fn fraction_below(v: &[f32], t: f32) -> f32 {
     v.iter().filter(|&&x| x < t).count() as f32 / v.len().max(1) as f32
+}
+
+/// ADD and ADD-S of `est` against `gt` on `points`, divided by their diameter (NaN when
+/// either is undefined).
+pub fn add_in_diameters(
+    points: &[Vec3],
+    est: &crate::transform::RigidTransform,
+    gt: &crate::transform::RigidTransform,
+) -> (f32, f32) {
+    let d = model_diameter(points);
+    if !(d > 0.0) {
+        return (f32::NAN, f32::NAN);
+    }
+    (
+        add(points, est, gt) / d,
+        add_s(points, est, gt).unwrap_or(f32::NAN) / d,
+    )
 }
 
 fn median_f32(mut v: Vec<f32>) -> f32 {
@@ -76,11 +111,17 @@ pub fn eval_pairs(
                 let gt = &p.target_from_source;
                 let best = &r.best().target_from_source;
                 let coarse = &r.result.target_from_source;
+                let (add_d, add_s_d) = add_in_diameters(&p.source.points, best, gt);
+                let (coarse_add_d, coarse_add_s_d) = add_in_diameters(&p.source.points, coarse, gt);
                 PairResult {
                     rot_err_deg: rotation_error_deg(best.rotation, gt.rotation),
                     trans_err: (best.translation - gt.translation).length(),
                     coarse_rot_err_deg: rotation_error_deg(coarse.rotation, gt.rotation),
                     coarse_trans_err: (coarse.translation - gt.translation).length(),
+                    add_d,
+                    add_s_d,
+                    coarse_add_d,
+                    coarse_add_s_d,
                     confidence: r.confidence,
                     time_ms,
                     error: None,
@@ -91,6 +132,10 @@ pub fn eval_pairs(
                 trans_err: f32::INFINITY,
                 coarse_rot_err_deg: 180.0,
                 coarse_trans_err: f32::INFINITY,
+                add_d: f32::NAN,
+                add_s_d: f32::NAN,
+                coarse_add_d: f32::NAN,
+                coarse_add_s_d: f32::NAN,
                 confidence: 0.0,
                 time_ms,
                 error: Some(e.to_string()),
@@ -106,6 +151,13 @@ fn summarise(results: Vec<PairResult>) -> PairEval {
     let coarse: Vec<f32> = results.iter().map(|r| r.coarse_rot_err_deg).collect();
     let trans: Vec<f32> = results.iter().map(|r| r.trans_err).collect();
     let coarse_trans: Vec<f32> = results.iter().map(|r| r.coarse_trans_err).collect();
+    // NaN (a failed pair) is never below the threshold.
+    let ok = |f: fn(&PairResult) -> f32| {
+        let v: Vec<f32> = results.iter().map(f).collect();
+        fraction_below(&v, ADD_FRACTION)
+    };
+    let (add_ok, add_s_ok) = (ok(|r| r.add_d), ok(|r| r.add_s_d));
+    let (coarse_add_ok, coarse_add_s_ok) = (ok(|r| r.coarse_add_d), ok(|r| r.coarse_add_s_d));
     let mut times: Vec<f64> = results.iter().map(|r| r.time_ms).collect();
     times.sort_by(f64::total_cmp);
     PairEval {
@@ -126,6 +178,10 @@ fn summarise(results: Vec<PairResult>) -> PairEval {
             .iter()
             .map(|&t| (t, fraction_below(&coarse_trans, t)))
             .collect(),
+        add_ok,
+        add_s_ok,
+        coarse_add_ok,
+        coarse_add_s_ok,
         median_rot_err_deg: median_f32(rot),
         median_trans_err: median_f32(trans),
         failures: results.iter().filter(|r| r.error.is_some()).count(),
@@ -177,6 +233,10 @@ mod tests {
             trans_err: rot / 100.0,
             coarse_rot_err_deg: rot,
             coarse_trans_err: rot / 50.0,
+            add_d: rot / 100.0,
+            add_s_d: rot / 1000.0,
+            coarse_add_d: f32::NAN,
+            coarse_add_s_d: rot / 200.0,
             confidence: 0.5,
             time_ms: 1.0,
             error: None,
@@ -194,5 +254,31 @@ mod tests {
         assert_eq!(e.coarse_translation_map[3], (0.2, 0.25));
         assert_eq!(e.translation_map[3], (0.2, 0.5));
         assert!(table_row("x", &e, true).ends_with("| 0.00 | 0.25 | 0.25 | 0.25 |"));
+        // ADD below 0.1 d: 1 and 12 (0.01, 0.12 → one); ADD-S: all but 170; NaN never.
+        assert_eq!((e.add_ok, e.add_s_ok), (0.25, 0.75));
+        assert_eq!((e.coarse_add_ok, e.coarse_add_s_ok), (0.0, 0.5));
+    }
+
+    #[test]
+    fn a_turn_about_a_symmetry_axis_fails_add_and_passes_add_s() {
+        use crate::transform::RigidTransform;
+        // A ring about z: turning it by 90° about z maps it onto itself.
+        let ring: Vec<Vec3> = (0..360)
+            .map(|i| {
+                let a = (i as f32).to_radians();
+                Vec3::new(a.cos(), a.sin(), 0.0)
+            })
+            .collect();
+        let gt = RigidTransform::new(glam::Mat3::from_rotation_x(0.3), Vec3::new(0.1, 0.0, 2.0));
+        let turned = gt * RigidTransform::new(glam::Mat3::from_rotation_z(1.0), Vec3::ZERO);
+        let (a, s) = add_in_diameters(&ring, &turned, &gt);
+        assert!(a > 0.4 && s < 0.01, "ADD {a} d, ADD-S {s} d");
+        let (a, s) = add_in_diameters(&ring, &gt, &gt);
+        assert!(a < 1e-6 && s < 1e-6);
+        // Tilting the ring moves it off itself: both fail.
+        let tilted = gt * RigidTransform::new(glam::Mat3::from_rotation_x(1.0), Vec3::ZERO);
+        let (a, s) = add_in_diameters(&ring, &tilted, &gt);
+        assert!(a > 0.1 && s > 0.05, "ADD {a} d, ADD-S {s} d");
+        assert!(add_in_diameters(&[], &gt, &gt).0.is_nan());
     }
 }

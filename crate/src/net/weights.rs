@@ -293,9 +293,8 @@ pub fn default_prnet_path() -> std::path::PathBuf {
     std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("weights/prnet-small.rrw")
 }
 
-/// [`from_bytes`] on a file.
-#[cfg(not(target_arch = "wasm32"))]
 /// The bundled IDAM(GNN) baseline: `crate/weights/idam-small.rrw` ([`super::idam`]).
+#[cfg(not(target_arch = "wasm32"))]
 pub fn default_idam_path() -> std::path::PathBuf {
     std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("weights/idam-small.rrw")
 }
@@ -305,6 +304,7 @@ pub fn default_idam_m_path() -> std::path::PathBuf {
     std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("weights/idam-m-small.rrw")
 }
 
+/// [`from_bytes`] on a file.
 pub fn load(
     path: &std::path::Path,
     expected: Option<&BpnetConfig>,

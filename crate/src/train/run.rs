@@ -115,6 +115,17 @@ fn validation_pairs(cfg: &RunConfig) -> Result<Vec<TrainingPair>, TrainError> {
     (0..cfg.val_pairs).map(|_| Ok(g.next_pair()?)).collect()
 }
 
+/// The `realreg train` flags that fix a network's input: what a resume must repeat.
+fn network_flags(edges: crate::net::EdgeFeatures, input: &crate::net::InputConfig) -> String {
+    format!(
+        "--edge-features {} --points {},{} --voxel {}",
+        edges.name(),
+        input.num_source,
+        input.num_target,
+        input.voxel_size
+    )
+}
+
 /// Trains until `cfg.iterations` (resuming from `out/checkpoint` when present). `progress`
 /// gets every log line. Returns the last validation.
 pub fn run(cfg: &RunConfig, progress: &mut dyn FnMut(&Value)) -> Result<Option<Value>, TrainError> {
@@ -129,13 +140,11 @@ pub fn run(cfg: &RunConfig, progress: &mut dyn FnMut(&Value)) -> Result<Option<V
                 || t.net.config().input != cfg.net.input
             {
                 return Err(TrainError::Config(format!(
-                    "{} holds a network with {:?} edges and input {:?}; this run asks for {:?} \
-                     and {:?} (use another --out, or the checkpoint's settings)",
+                    "{} holds a network trained with `{}`; this run asks for `{}`: resume with \
+                     the checkpoint's settings, or use another --out",
                     ckpt_dir.display(),
-                    t.net.config().edge_features,
-                    t.net.config().input,
-                    cfg.net.edge_features,
-                    cfg.net.input
+                    network_flags(t.net.config().edge_features, &t.net.config().input),
+                    network_flags(cfg.net.edge_features, &cfg.net.input),
                 )));
             }
             // The command line sets the schedule of this invocation (batch, learning rate).

@@ -418,3 +418,35 @@ impl burn::module::ModuleVisitor for Collect {
             .extend(param.val().into_data().try_to_vec::<f32>().unwrap());
     }
 }
+
+#[test]
+fn resuming_with_other_network_settings_names_the_checkpoints_flags_and_keeps_the_run() {
+    let out = std::env::temp_dir().join(format!("realreg-mismatch-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&out);
+    run::run(
+        &tiny_run(&out, 5, crate::net::EdgeFeatures::Chiral),
+        &mut |_| {},
+    )
+    .unwrap();
+    let before = (
+        std::fs::read(out.join("log.jsonl")).unwrap(),
+        std::fs::read(out.join("checkpoint/state.json")).unwrap(),
+    );
+    let err = run::run(
+        &tiny_run(&out, 10, crate::net::EdgeFeatures::Invariant),
+        &mut |_| {},
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(
+        err.contains("`--edge-features chiral --points 48,32 --voxel 0.1`")
+            && err.contains("asks for `--edge-features invariant"),
+        "{err}"
+    );
+    let after = (
+        std::fs::read(out.join("log.jsonl")).unwrap(),
+        std::fs::read(out.join("checkpoint/state.json")).unwrap(),
+    );
+    assert!(before == after, "a refused resume changed the run's files");
+    let _ = std::fs::remove_dir_all(&out);
+}

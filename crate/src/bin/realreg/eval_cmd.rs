@@ -256,6 +256,17 @@ fn run_pairs(m: &MethodArgs, pairs: &[TrainingPair], title: &str) -> Result<Pair
         println!("{}", table_row(&format!("{} (coarse)", m.method), &e, true));
     }
     println!("{}", table_row(&m.label(), &e, false));
+    // ADD-S is in the JSON only: on a whole model cloud it passes nearly any pose near the
+    // right place (BENCHMARKS.md), so it says little about symmetric objects here.
+    println!(
+        "ADD-0.1d of the model cloud: {:.2}{}",
+        e.add_ok,
+        if m.refine.is_some() {
+            format!(" ({:.2} coarse)", e.coarse_add_ok)
+        } else {
+            String::new()
+        }
+    );
     println!(
         "{} pairs, median rotation error {:.1}°, median translation error {:.3}, {} failures, \
          median {:.0} ms{}",

@@ -18,6 +18,9 @@
 //! `realreg train --out DIR [--size small|reference] [--iterations N] [--batch B] …` trains
 //! BPNet on rendered pairs, resuming from `DIR/checkpoint` (`net_cmd`, `realreg::train::run`);
 //! `realreg bench net --preset bpnet --size small|reference --json` times one forward pass.
+//!
+//! `realreg average --out W.rrw A.rrw B.rrw …` writes the element-wise mean of weights files of
+//! one network (`realreg::net::average`).
 
 mod eval_cmd;
 mod net_cmd;
@@ -62,6 +65,8 @@ enum Command {
     Bench(BenchCommand),
     /// Draw a training log's loss and validation curves (PNG or SVG).
     Plot(plot_cmd::PlotArgs),
+    /// Average weights files of one network (e.g. a run's checkpoints) into one.
+    Average(net_cmd::AverageArgs),
     /// Evaluation tables: `eval bop`, `eval render`, `eval modelnet`.
     #[command(subcommand)]
     Eval(eval_cmd::EvalCommand),
@@ -137,6 +142,7 @@ fn main() -> ExitCode {
         Command::Bench(BenchCommand::Ppf(args)) => ppf_cmd::bench_ppf(&args),
         Command::Eval(cmd) => eval_cmd::eval(&cmd),
         Command::Plot(args) => plot_cmd::plot(&args),
+        Command::Average(args) => net_cmd::average(&args),
     };
     match result {
         Ok(true) => ExitCode::SUCCESS,

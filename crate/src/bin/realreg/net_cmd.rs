@@ -387,6 +387,60 @@ pub fn train(args: &TrainArgs) -> Result<bool, String> {
 }
 
 #[derive(Args)]
+pub struct AverageArgs {
+    /// The averaged weights file to write (atomically; refused when it is one of the inputs).
+    #[arg(long)]
+    out: PathBuf,
+    /// Weights files of one network (the same configuration), e.g. a run's checkpoints.
+    #[arg(required = true, num_args = 1..)]
+    weights: Vec<PathBuf>,
+}
+
+/// `realreg average`: the mean of the given weights files (`realreg::net::average`), with the
+/// first file's header notes and the list of inputs in `averaged_from`.
+pub fn average(args: &AverageArgs) -> Result<bool, String> {
+    use realreg::net::weights;
+    let same = |a: &std::path::Path, b: &std::path::Path| {
+        a == b || matches!((a.canonicalize(), b.canonicalize()), (Ok(x), Ok(y)) if x == y)
+    };
+    if let Some(w) = args.weights.iter().find(|w| same(w, &args.out)) {
+        return Err(format!("--out {} is one of the inputs", w.display()));
+    }
+    let device = realreg::net::cpu();
+    let mut nets = Vec::with_capacity(args.weights.len());
+    let mut notes = serde_json::Map::new();
+    for (i, path) in args.weights.iter().enumerate() {
+        let (net, header) =
+            weights::load(path, None, &device).map_err(|e| format!("{}: {e}", path.display()))?;
+        if i == 0 {
+            notes = header.notes;
+        }
+        nets.push(net);
+    }
+    let mean = realreg::net::average::average(&nets).map_err(|e| match e {
+        realreg::net::average::AverageError::Mismatch { index, .. } => {
+            format!("{}: {e}", args.weights[index].display())
+        }
+        e => e.to_string(),
+    })?;
+    let inputs: Vec<String> = args
+        .weights
+        .iter()
+        .map(|w| w.display().to_string())
+        .collect();
+    notes.insert("averaged_from".into(), json!(inputs));
+    let bytes = weights::to_bytes(&mean, notes).map_err(|e| e.to_string())?;
+    weights::save(&args.out, &bytes).map_err(|e| e.to_string())?;
+    println!(
+        "averaged {} weights files ({} parameters) into {}",
+        nets.len(),
+        burn::module::Module::num_params(&mean),
+        args.out.display()
+    );
+    Ok(true)
+}
+
+#[derive(Args)]
 pub struct BenchTrainArgs {
     #[command(flatten)]
     recipe: RecipeArgs,
