@@ -142,6 +142,8 @@ pub enum TrainError {
     Checkpoint(#[from] CheckpointError),
     #[error("bad training option: {0}")]
     Config(String),
+    #[error("writing a weights snapshot: {0}")]
+    Snapshot(String),
     #[error("reading the loss back from the device: {0}")]
     Readback(String),
 }

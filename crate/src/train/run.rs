@@ -2,8 +2,10 @@
 //! held-out pairs of another split, a JSON-lines log, checkpoints and resume.
 //!
 //! Files in `out/`: `log.jsonl` (one object per line: `{"kind": "step" | "val" | "start",
-//! …}`), `checkpoint/` ([`Checkpoint`]), and `weights.rrw`, the latest weights (a copy of
-//! the checkpoint's, for `realreg register --weights`).
+//! …}`), `checkpoint/` ([`Checkpoint`]), `weights.rrw`, the latest weights (a copy of
+//! the checkpoint's, for `realreg register --weights`), and with
+//! [`RunConfig::snapshot_every`] `snapshots/weights-NNNNNN.rrw`, the weights at every such
+//! iteration (kept, for weight averaging: `realreg average`, [`crate::net::average`]).
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -32,6 +34,8 @@ pub struct RunConfig {
     pub val_pairs: usize,
     pub validate_every: usize,
     pub checkpoint_every: usize,
+    /// Keep a copy of the weights every this many iterations in `out/snapshots/`; `None`: none.
+    pub snapshot_every: Option<usize>,
     pub log_every: usize,
     pub seed: u64,
     /// Stop after this many seconds of this invocation (checkpointing first); `None`: no limit.
@@ -58,6 +62,7 @@ impl RunConfig {
             val_pairs: 48,
             validate_every: 200,
             checkpoint_every: 50,
+            snapshot_every: None,
             log_every: 10,
             seed: 0,
             time_limit_s: None,
@@ -113,6 +118,18 @@ fn validation_pairs(cfg: &RunConfig) -> Result<Vec<TrainingPair>, TrainError> {
     };
     let mut g = PairGenerator::new(corpus(cfg, &cfg.val_split)?, pair)?;
     (0..cfg.val_pairs).map(|_| Ok(g.next_pair()?)).collect()
+}
+
+/// Copies the checkpoint's weights to `out/snapshots/weights-{it:06}.rrw` (written beside and
+/// renamed, so a killed run never leaves a partial snapshot).
+fn save_snapshot(weights: &Path, out: &Path, it: usize) -> Result<(), TrainError> {
+    let dir = out.join("snapshots");
+    let io = |e: std::io::Error| TrainError::Snapshot(format!("{}: {e}", dir.display()));
+    std::fs::create_dir_all(&dir).map_err(io)?;
+    let to = dir.join(format!("weights-{it:06}.rrw"));
+    let tmp = to.with_extension("tmp");
+    std::fs::copy(weights, &tmp).map_err(io)?;
+    std::fs::rename(&tmp, &to).map_err(io)
 }
 
 /// The `realreg train` flags that fix a network's input: what a resume must repeat.
@@ -243,9 +260,14 @@ pub fn run(cfg: &RunConfig, progress: &mut dyn FnMut(&Value)) -> Result<Option<V
         let out_of_time = cfg
             .time_limit_s
             .is_some_and(|l| start.elapsed().as_secs_f64() >= l);
-        if it % cfg.checkpoint_every == 0 || it == cfg.iterations || out_of_time {
+        let snapshot = cfg.snapshot_every.is_some_and(|n| it % n.max(1) == 0);
+        if it % cfg.checkpoint_every == 0 || it == cfg.iterations || out_of_time || snapshot {
             let saved = Checkpoint::save(&ckpt_dir, &trainer, elapsed, run_meta.clone())?;
-            let _ = std::fs::copy(saved.weights_path(&ckpt_dir), cfg.out.join("weights.rrw"));
+            let weights = saved.weights_path(&ckpt_dir);
+            let _ = std::fs::copy(&weights, cfg.out.join("weights.rrw"));
+            if snapshot {
+                save_snapshot(&weights, &cfg.out, it)?;
+            }
         }
         if it % cfg.validate_every == 0 || it == cfg.iterations {
             let t = Instant::now();

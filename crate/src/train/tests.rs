@@ -450,3 +450,32 @@ fn resuming_with_other_network_settings_names_the_checkpoints_flags_and_keeps_th
     assert!(before == after, "a refused resume changed the run's files");
     let _ = std::fs::remove_dir_all(&out);
 }
+
+#[test]
+fn snapshots_keep_the_weights_of_every_nth_iteration_and_average() {
+    let out = std::env::temp_dir().join(format!("realreg-snapshots-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&out);
+    let cfg = RunConfig {
+        snapshot_every: Some(4),
+        checkpoint_every: 3,
+        ..tiny_run(&out, 10, crate::net::EdgeFeatures::Invariant)
+    };
+    run::run(&cfg, &mut |_| {}).unwrap();
+    let mut names: Vec<String> = std::fs::read_dir(out.join("snapshots"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    names.sort();
+    assert_eq!(names, ["weights-000004.rrw", "weights-000008.rrw"]);
+    let load = |name: &str| {
+        let bytes = std::fs::read(out.join("snapshots").join(name)).unwrap();
+        weights::from_bytes(&bytes, None, &cpu()).unwrap().0
+    };
+    let (a, b) = (load(&names[0]), load(&names[1]));
+    let (pa, pb) = (Collect::of(&a), Collect::of(&b));
+    assert!(max_abs_diff(&pa, &pb) > 0.0, "training moved no weight");
+    let mean = crate::net::average::average(&[a, b]).unwrap();
+    let mid: Vec<f32> = pa.iter().zip(&pb).map(|(x, y)| 0.5 * (x + y)).collect();
+    assert!(max_abs_diff(&Collect::of(&mean), &mid) < 1e-6);
+    let _ = std::fs::remove_dir_all(&out);
+}

@@ -331,6 +331,9 @@ pub struct TrainArgs {
     val_pairs: usize,
     #[arg(long, default_value_t = 50)]
     checkpoint_every: usize,
+    /// Keep the weights of every N-th iteration in --out/snapshots/ (for `realreg average`).
+    #[arg(long)]
+    snapshot_every: Option<usize>,
     #[arg(long, default_value_t = 10)]
     log_every: usize,
     /// Stop (after a checkpoint) when this invocation has run this many seconds.
@@ -358,6 +361,7 @@ pub fn train(args: &TrainArgs) -> Result<bool, String> {
     cfg.validate_every = args.validate_every.max(1);
     cfg.val_pairs = args.val_pairs;
     cfg.checkpoint_every = args.checkpoint_every.max(1);
+    cfg.snapshot_every = args.snapshot_every.map(|n| n.max(1));
     cfg.log_every = args.log_every.max(1);
     cfg.time_limit_s = args.time_limit;
     cfg.seed = args.seed;
