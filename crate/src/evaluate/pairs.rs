@@ -65,14 +65,14 @@ fn fraction_below(v: &[f32], t: f32) -> f32 {
     v.iter().filter(|&&x| x < t).count() as f32 / v.len().max(1) as f32
 }
 
-/// ADD and ADD-S of `est` against `gt` on `points`, divided by their diameter (NaN when
-/// either is undefined).
+/// ADD and ADD-S of `est` against `gt` on `points`, divided by `d`, their diameter
+/// ([`model_diameter`]; NaN when either is undefined).
 pub fn add_in_diameters(
     points: &[Vec3],
+    d: f32,
     est: &crate::transform::RigidTransform,
     gt: &crate::transform::RigidTransform,
 ) -> (f32, f32) {
-    let d = model_diameter(points);
     if !(d > 0.0) {
         return (f32::NAN, f32::NAN);
     }
@@ -111,8 +111,9 @@ pub fn eval_pairs(
                 let gt = &p.target_from_source;
                 let best = &r.best().target_from_source;
                 let coarse = &r.result.target_from_source;
-                let (add_d, add_s_d) = add_in_diameters(&p.source.points, best, gt);
-                let (coarse_add_d, coarse_add_s_d) = add_in_diameters(&p.source.points, coarse, gt);
+                let (points, d) = (&p.source.points, model_diameter(&p.source.points));
+                let (add_d, add_s_d) = add_in_diameters(points, d, best, gt);
+                let (coarse_add_d, coarse_add_s_d) = add_in_diameters(points, d, coarse, gt);
                 PairResult {
                     rot_err_deg: rotation_error_deg(best.rotation, gt.rotation),
                     trans_err: (best.translation - gt.translation).length(),
@@ -271,14 +272,19 @@ mod tests {
             .collect();
         let gt = RigidTransform::new(glam::Mat3::from_rotation_x(0.3), Vec3::new(0.1, 0.0, 2.0));
         let turned = gt * RigidTransform::new(glam::Mat3::from_rotation_z(1.0), Vec3::ZERO);
-        let (a, s) = add_in_diameters(&ring, &turned, &gt);
+        let d = model_diameter(&ring);
+        let (a, s) = add_in_diameters(&ring, d, &turned, &gt);
         assert!(a > 0.4 && s < 0.01, "ADD {a} d, ADD-S {s} d");
-        let (a, s) = add_in_diameters(&ring, &gt, &gt);
+        let (a, s) = add_in_diameters(&ring, d, &gt, &gt);
         assert!(a < 1e-6 && s < 1e-6);
         // Tilting the ring moves it off itself: both fail.
         let tilted = gt * RigidTransform::new(glam::Mat3::from_rotation_x(1.0), Vec3::ZERO);
-        let (a, s) = add_in_diameters(&ring, &tilted, &gt);
+        let (a, s) = add_in_diameters(&ring, d, &tilted, &gt);
         assert!(a > 0.1 && s > 0.05, "ADD {a} d, ADD-S {s} d");
-        assert!(add_in_diameters(&[], &gt, &gt).0.is_nan());
+        assert!(
+            add_in_diameters(&[], model_diameter(&[]), &gt, &gt)
+                .0
+                .is_nan()
+        );
     }
 }

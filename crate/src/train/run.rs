@@ -120,16 +120,14 @@ fn validation_pairs(cfg: &RunConfig) -> Result<Vec<TrainingPair>, TrainError> {
     (0..cfg.val_pairs).map(|_| Ok(g.next_pair()?)).collect()
 }
 
-/// Copies the checkpoint's weights to `out/snapshots/weights-{it:06}.rrw` (written beside and
-/// renamed, so a killed run never leaves a partial snapshot).
+/// Copies the checkpoint's weights to `out/snapshots/weights-{it:06}.rrw` through
+/// [`crate::net::weights::save`] (written beside and renamed, so a killed run never leaves a
+/// partial snapshot).
 fn save_snapshot(weights: &Path, out: &Path, it: usize) -> Result<(), TrainError> {
-    let dir = out.join("snapshots");
-    let io = |e: std::io::Error| TrainError::Snapshot(format!("{}: {e}", dir.display()));
-    std::fs::create_dir_all(&dir).map_err(io)?;
-    let to = dir.join(format!("weights-{it:06}.rrw"));
-    let tmp = to.with_extension("tmp");
-    std::fs::copy(weights, &tmp).map_err(io)?;
-    std::fs::rename(&tmp, &to).map_err(io)
+    let to = out.join("snapshots").join(format!("weights-{it:06}.rrw"));
+    let bytes = std::fs::read(weights)
+        .map_err(|e| TrainError::Snapshot(format!("{}: {e}", weights.display())))?;
+    crate::net::weights::save(&to, &bytes).map_err(|e| TrainError::Snapshot(e.to_string()))
 }
 
 /// The `realreg train` flags that fix a network's input: what a resume must repeat.
