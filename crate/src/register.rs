@@ -38,12 +38,13 @@ mod refine;
 #[cfg(all(test, not(target_arch = "wasm32")))]
 mod tests;
 
-pub use method::{Method, ParseMethodError, RansacMode, Refine};
+pub use method::{Method, ParseMethodError, RansacMode, Refine, Verify};
 pub use pipeline::Coarse;
 pub use prepare::{Prepared, prepare, prepare_for};
 pub(crate) use refine::best_refinement;
 pub use refine::{
     LOW_CONFIDENCE, REFINE_ROUNDS, confidence, refine, refine_icp, refine_with_flips,
+    verified_hypothesis,
 };
 
 use crate::classical::fgr::FgrError;
@@ -85,6 +86,9 @@ pub struct RegisterOptions {
     pub viewpoint: crate::camera::Viewpoint,
     /// Which form of RANSAC `ransac` runs (default local optimisation).
     pub ransac: RansacMode,
+    /// How a learned method picks its coarse pose among its hypotheses (default
+    /// [`Verify::Icp`]: the one ICP takes to the best view score).
+    pub verify: Verify,
 }
 
 /// Why [`register`] failed.

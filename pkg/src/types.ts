@@ -104,6 +104,11 @@ export interface RegisterOptions {
    * each refitted on its inliers, the best by view score) or `"open3d"` (Open3D's: the best
    * hypothesis by fitness, refitted once). */
   ransac?: "lo" | "open3d";
+  /** How a learned method picks its coarse pose among its hypotheses (its RANSAC poses on the
+   * score map, of every draw): `"icp"` (default; the one ICP takes to the best view score — each
+   * hypothesis checked against the scene, as PPF checks its candidates), `"view"` (the best
+   * view score as it stands) or `"first"` (the network's first pose, the paper's single pass). */
+  verify?: "icp" | "view" | "first";
   /** Surface samples when the model is a mesh (default 50 000, as the CLI). */
   modelSamples?: number;
   onProgress?: (e: ProgressEvent) => void;

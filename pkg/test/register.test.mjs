@@ -148,8 +148,9 @@ test("BPNet returns a valid pose on the LM-O object", async () => {
 
 test("draws: further subsamplings of the network input keep the first draw's coarse pose", async () => {
   if (!trained) return;
-  const one = await reg.register(o.mesh, o.points, { method: "bpnet", refine: "icp-flips" });
-  const three = await reg.register(o.mesh, o.points, { method: "bpnet", refine: "icp-flips", draws: 3 });
+  // Without verification (verify: "first") the coarse pose is the first draw's own.
+  const one = await reg.register(o.mesh, o.points, { method: "bpnet", refine: "icp-flips", verify: "first" });
+  const three = await reg.register(o.mesh, o.points, { method: "bpnet", refine: "icp-flips", draws: 3, verify: "first" });
   // Draw 0 is the usual input: the coarse pose is the same; the refinement sees more hypotheses
   // and keeps the best by view score, so the refined pose explains the view at least as well.
   assert.deepEqual(Array.from(three.coarse.cameraFromModel), Array.from(one.coarse.cameraFromModel));
@@ -216,6 +217,7 @@ test("bad input throws coded Errors (never a wasm trap) and the registrar keeps 
   await expectCode(reg.register(mesh, pts, { draws: 0 }), "INVALID_INPUT", /draws must be 1 to 16/);
   await expectCode(reg.register(mesh, pts, { draws: 17 }), "INVALID_INPUT", /draws/);
   await expectCode(reg.register(mesh, pts, { method: "ransac", ransac: "prosac" }), "INVALID_INPUT", /RANSAC mode "prosac".*lo, open3d/);
+  await expectCode(reg.register(mesh, pts, { verify: "best" }), "INVALID_INPUT", /hypothesis verification "best".*first, view, icp/);
   await expectCode(reg.register(mesh, pts, { initCameraFromModel: new Float32Array(15), method: "icp" }), "INVALID_INPUT", /16/);
   const sheared = new Float32Array([2, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1]);
   await expectCode(reg.register(mesh, pts, { initCameraFromModel: sheared, method: "icp" }), "INVALID_INPUT");

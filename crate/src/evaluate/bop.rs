@@ -37,6 +37,8 @@ pub struct BopEvalConfig {
     pub draws: usize,
     /// Which form of RANSAC `ransac` runs.
     pub ransac: crate::register::RansacMode,
+    /// How a learned method picks its coarse pose among its hypotheses.
+    pub verify: crate::register::Verify,
 }
 
 impl BopEvalConfig {
@@ -59,6 +61,7 @@ impl BopEvalConfig {
             ablation: Default::default(),
             draws: 1,
             ransac: Default::default(),
+            verify: Default::default(),
         }
     }
 }
@@ -230,6 +233,7 @@ pub fn eval_bop(
             ablation: cfg.ablation,
             draws: cfg.draws,
             ransac: cfg.ransac,
+            verify: cfg.verify,
         };
         let inst = match run(&args, &mut clock) {
             Ok(v) => {

@@ -73,6 +73,8 @@ pub struct RegisterArgs {
     pub draws: usize,
     /// Which form of RANSAC `ransac` runs.
     pub ransac: super::RansacMode,
+    /// How a learned method picks its coarse pose among its hypotheses.
+    pub verify: super::Verify,
 }
 
 /// Parses `--viewpoint`: `origin`, `unknown`, or `X,Y,Z` (the target's unit).
@@ -155,6 +157,7 @@ pub fn run(args: &RegisterArgs, clock: &mut dyn FnMut() -> f64) -> Result<Value,
             _ => crate::camera::Viewpoint::Origin,
         }),
         ransac: args.ransac,
+        verify: args.verify,
     };
     let net = load_net(args)?;
     // The network's own preparation (its weights say what it was trained on).

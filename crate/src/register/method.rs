@@ -89,7 +89,7 @@ impl fmt::Display for Method {
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 #[error("unknown {what} {given:?}; expected one of: {}", accepted.join(", "))]
 pub struct ParseMethodError {
-    /// `"method"`, `"refinement"` or `"RANSAC mode"`.
+    /// `"method"`, `"refinement"`, `"RANSAC mode"` or `"hypothesis verification"`.
     pub what: &'static str,
     pub given: String,
     pub accepted: &'static [&'static str],
@@ -154,6 +154,41 @@ impl FromStr for Refine {
 }
 
 impl fmt::Display for Refine {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(name_of(*self, &Self::ALL, &Self::NAMES))
+    }
+}
+
+/// How a learned method picks its coarse pose among its hypotheses (BPNet's RANSAC poses on
+/// its score map, [`crate::net::Prediction::alternatives`], of every draw of its input).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum Verify {
+    /// The first: RANSAC's pose with the most inliers among the network's matches of the
+    /// first draw (`first`; the paper's single pass).
+    First,
+    /// The best by [`crate::registration::view_score`] at one voxel, as it stands (`view`).
+    View,
+    /// The one whose [`super::refine_icp`] has the best view score at one voxel (`icp`, the
+    /// default): each hypothesis is checked where ICP takes it, as PPF checks its candidates.
+    /// The coarse pose stays the network's own hypothesis, unrefined.
+    #[default]
+    Icp,
+}
+
+impl Verify {
+    /// Every choice, in the order of [`Verify::NAMES`].
+    pub const ALL: [Verify; 3] = [Self::First, Self::View, Self::Icp];
+    pub const NAMES: [&'static str; 3] = ["first", "view", "icp"];
+}
+
+impl FromStr for Verify {
+    type Err = ParseMethodError;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        parse_named(s, "hypothesis verification", &Self::ALL, &Self::NAMES)
+    }
+}
+
+impl fmt::Display for Verify {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.write_str(name_of(*self, &Self::ALL, &Self::NAMES))
     }

@@ -1,5 +1,5 @@
-//! One registration in stages — [`super::prepare_for`] → [`coarse`] → [`refine`] →
-//! [`finish`]. [`super::register_with`] runs them in one go; the npm package's job runs them
+//! One registration in stages — [`super::prepare_for`] → [`coarse`] (a learned method's
+//! ends in [`verify`]) → [`refine`] → [`finish`]. [`super::register_with`] runs them in one go; the npm package's job runs them
 //! one at a time (progress between stages, an `AbortSignal` checked, and on WebGPU the
 //! network's readback awaited: [`coarse_from_prediction`] after
 //! [`crate::net::Bpnet::predict_async`]).
@@ -66,6 +66,7 @@ pub fn coarse(
             for pair in &p.net_draws {
                 add_draw(&mut coarse, pair, &predict(pair)?);
             }
+            verify(p, opts, &mut coarse)?;
             Ok(coarse)
         }
         _ => {
@@ -166,6 +167,29 @@ pub fn add_draw(
     let to_original = |pose| pair.normalisation.to_original(pose);
     let poses = std::iter::once(&prediction.target_from_source).chain(&prediction.alternatives);
     coarse.alternatives.extend(poses.map(to_original));
+}
+
+/// The last step of a learned method's coarse stage, once every draw is in
+/// ([`add_draw`]): the hypothesis [`super::verified_hypothesis`] keeps by `opts.verify`
+/// becomes the coarse result, and the first pose takes its place among the alternatives (the
+/// set the `icp-flips` refinement starts from is unchanged). The kept matches and their count
+/// stay those of the first draw's network output.
+pub fn verify(
+    p: &Prepared,
+    opts: &RegisterOptions,
+    coarse: &mut Coarse,
+) -> Result<(), RegisterError> {
+    let mut poses = Vec::with_capacity(1 + coarse.alternatives.len());
+    poses.push(coarse.result.target_from_source);
+    poses.extend_from_slice(&coarse.alternatives);
+    let k = super::verified_hypothesis(p, &poses, opts.verify, opts.viewpoint)?;
+    if let (Some(i), Some(&chosen)) = (k.checked_sub(1), poses.get(k)) {
+        if let Some(slot) = coarse.alternatives.get_mut(i) {
+            *slot = coarse.result.target_from_source;
+            coarse.result = dispatch::net_result(p, chosen);
+        }
+    }
+    Ok(())
 }
 
 /// The refinement stage: [`super::refine`] from the coarse pose and its hypotheses when

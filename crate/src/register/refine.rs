@@ -2,7 +2,7 @@
 //! (the method's hypotheses and the model's principal-axis flips, the best by view score), and
 //! the view score at one voxel that every registration reports.
 
-use super::{Prepared, Refine, RegisterError};
+use super::{Prepared, Refine, RegisterError, Verify};
 use crate::classical::icp::{IcpError, IcpOptions};
 use crate::registration::RegistrationResult;
 use crate::transform::RigidTransform;
@@ -135,6 +135,38 @@ pub(crate) fn best_refinement(
         }
     }
     best.map(|b| b.1).ok_or(RegisterError::Empty { what, when })
+}
+
+/// The index in `poses` of the hypothesis `how` keeps ([`Verify`]): 0 for [`Verify::First`];
+/// otherwise the best by [`crate::registration::view_score`] at one voxel, of the pose as it
+/// stands ([`Verify::View`]) or after [`refine_icp`] ([`Verify::Icp`]), the first of equals.
+/// A hypothesis whose ICP fails, or whose score is not a number, is passed over; 0 when none
+/// scores or `poses` holds fewer than two.
+pub fn verified_hypothesis(
+    p: &Prepared,
+    poses: &[RigidTransform],
+    how: Verify,
+    viewpoint: crate::camera::Viewpoint,
+) -> Result<usize, RegisterError> {
+    if how == Verify::First || poses.len() < 2 {
+        return Ok(0);
+    }
+    let indices = PairIndex::build(p)?;
+    let mut best: Option<(f32, usize)> = None;
+    for (k, pose) in poses.iter().enumerate() {
+        let scored = match how {
+            Verify::View => *pose,
+            _ => match refine_icp_with_index(p, &indices.target, pose, viewpoint) {
+                Ok(r) => r.target_from_source,
+                Err(_) => continue,
+            },
+        };
+        let s = indices.view_score(p, &scored, viewpoint);
+        if s.is_finite() && best.is_none_or(|(b, _)| s > b) {
+            best = Some((s, k));
+        }
+    }
+    Ok(best.map_or(0, |b| b.1))
 }
 
 /// [`Refine::IcpFlips`]: [`refine_icp`] from `start` and from `start` turned 180° about each

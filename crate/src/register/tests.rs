@@ -48,6 +48,18 @@ fn method_names_parse_and_list_the_accepted_ones() {
     assert_names_round_trip(&Refine::NAMES, &Refine::ALL);
     assert!("fgr".parse::<Refine>().is_err());
     assert_names_round_trip(&RansacMode::NAMES, &RansacMode::ALL);
+    assert_names_round_trip(
+        &crate::register::Verify::NAMES,
+        &crate::register::Verify::ALL,
+    );
+    let e = "best"
+        .parse::<crate::register::Verify>()
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("\"best\"") && e.contains("first, view, icp"),
+        "{e}"
+    );
     assert_eq!(" Open3D ".parse::<RansacMode>(), Ok(RansacMode::Open3d));
     let e = "prosac".parse::<RansacMode>().unwrap_err().to_string();
     assert!(
@@ -208,6 +220,7 @@ fn cli_run_reports_bop_names_and_gt_errors() {
         ablation: Default::default(),
         draws: 1,
         ransac: Default::default(),
+        verify: Default::default(),
         selection: None,
         points: None,
     };
@@ -333,7 +346,8 @@ fn bpnet_on_lmo_returns_a_rigid_pose_in_camera_units_and_needs_a_network() {
 #[test]
 fn the_stages_one_at_a_time_give_register_with_bit_for_bit() {
     // BPNet + icp-flips on LM-O, stage by stage as the npm job runs them (the network's
-    // prediction handed to coarse_from_prediction, as after an asynchronous readback).
+    // prediction handed to coarse_from_prediction, as after an asynchronous readback, then
+    // verified).
     use crate::net::{cpu, test_support};
     let (model, target, _) = lmo();
     let opts = RegisterOptions {
@@ -357,7 +371,8 @@ fn the_stages_one_at_a_time_give_register_with_bit_for_bit() {
     let prediction = net
         .predict(&pair.source.points, &pair.target.points, &device)
         .unwrap();
-    let coarse = pipeline::coarse_from_prediction(&p, opts.method, &prediction).unwrap();
+    let mut coarse = pipeline::coarse_from_prediction(&p, opts.method, &prediction).unwrap();
+    pipeline::verify(&p, &opts, &mut coarse).unwrap();
     assert_eq!(
         coarse,
         pipeline::coarse(&p, &opts, Some(n), &mut || 0.0).unwrap()
@@ -720,12 +735,15 @@ fn further_draws_of_the_network_input_add_hypotheses_and_keep_the_first_pose() {
     let net = crate::net::test_support::tiny_config()
         .init(&device)
         .unwrap();
-    let opts = RegisterOptions {
+    // Without verification the first draw's pose stays the coarse one (with it, any of the
+    // hypotheses may be chosen: below).
+    let base = RegisterOptions {
         method: Method::Bpnet,
         voxel_size: Some(0.05),
         ..Default::default()
     };
-    let coarse_with = |draws: usize| {
+    let coarse_with = |draws: usize, verify| {
+        let opts = RegisterOptions { verify, ..base };
         let cfg = crate::prep::PrepareConfig { draws, ..prepare };
         let p = prepare_for(&cloud, &cloud, &opts, Some(&cfg)).unwrap();
         assert_eq!(p.net_draws.len(), draws.max(1) - 1);
@@ -739,8 +757,9 @@ fn further_draws_of_the_network_input_add_hypotheses_and_keep_the_first_pose() {
             p,
         )
     };
-    let (one, _) = coarse_with(1);
-    let (three, p) = coarse_with(3);
+    let first = crate::register::Verify::First;
+    let (one, _) = coarse_with(1, first);
+    let (three, p) = coarse_with(3, first);
     assert_eq!(
         one.result.target_from_source,
         three.result.target_from_source
@@ -753,4 +772,15 @@ fn further_draws_of_the_network_input_add_hypotheses_and_keep_the_first_pose() {
     );
     assert_ne!(p.net_draws[0].source.points, p.net_draws[1].source.points);
     assert_eq!(prepare.draw_seed(0), prepare.seed);
+    // Verified, the coarse pose is one of the same hypotheses, and none is lost.
+    let (verified, _) = coarse_with(3, crate::register::Verify::Icp);
+    let all = |c: &pipeline::Coarse| {
+        let mut v: Vec<String> = std::iter::once(&c.result.target_from_source)
+            .chain(&c.alternatives)
+            .map(|t| format!("{t:?}"))
+            .collect();
+        v.sort();
+        v
+    };
+    assert_eq!(all(&verified), all(&three));
 }

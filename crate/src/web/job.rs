@@ -7,7 +7,8 @@
 //! - `bpnet`, `dcp` (the learned methods; `dcp` runs softmax-matcher weights and refuses
 //!   BPNet's): `prepare` ([`crate::register::prepare_for`]: the method clouds and the network's
 //!   pair), `network` (forward, selection, Kabsch — asynchronous readback on WebGPU — then
-//!   [`crate::register::pipeline::coarse_from_prediction`]), and `refine` when asked.
+//!   [`crate::register::pipeline::coarse_from_prediction`] and
+//!   [`crate::register::pipeline::verify`]), and `refine` when asked.
 
 use std::rc::Rc;
 
@@ -270,16 +271,24 @@ impl Job {
     }
 
     /// Draw `d`'s prediction: the coarse result (draw 0, [`Job::finish_network`]), then
-    /// further hypotheses ([`pipeline::add_draw`]).
+    /// further hypotheses ([`pipeline::add_draw`]); after the last draw, the hypothesis
+    /// [`pipeline::verify`] keeps.
     #[cfg(feature = "net")]
     fn take_prediction(&mut self, d: usize, p: &crate::net::Prediction) -> WebResult<()> {
-        let Some(i) = d.checked_sub(1) else {
-            return self.finish_network(p);
-        };
-        let prepared = self.prepared.as_ref().ok_or_else(order)?;
-        let coarse = self.coarse.as_mut().ok_or_else(order)?;
-        let pair = prepared.net_draws.get(i).ok_or_else(order)?;
-        pipeline::add_draw(coarse, pair, p);
+        match d.checked_sub(1) {
+            None => self.finish_network(p)?,
+            Some(i) => {
+                let prepared = self.prepared.as_ref().ok_or_else(order)?;
+                let coarse = self.coarse.as_mut().ok_or_else(order)?;
+                let pair = prepared.net_draws.get(i).ok_or_else(order)?;
+                pipeline::add_draw(coarse, pair, p);
+            }
+        }
+        if d + 1 == self.draws() {
+            let prepared = self.prepared.as_ref().ok_or_else(order)?;
+            let coarse = self.coarse.as_mut().ok_or_else(order)?;
+            pipeline::verify(prepared, &self.opts, coarse).map_err(register_error)?;
+        }
         Ok(())
     }
 

@@ -180,6 +180,10 @@ pub struct RegisterOpts {
     /// `"lo"` (default: local optimisation of the 16 best distinct poses) or `"open3d"`
     /// (Open3D's RANSAC: the best hypothesis by fitness).
     pub ransac: Option<String>,
+    /// How a learned method picks its coarse pose among its hypotheses: `"icp"` (default: the
+    /// one ICP takes to the best view score), `"view"` (the best view score as it stands) or
+    /// `"first"` (the network's first pose, the paper's single pass).
+    pub verify: Option<String>,
 }
 
 /// The most draws of the network input one registration may ask for.
@@ -201,6 +205,16 @@ impl RegisterOpts {
     /// The form of RANSAC (`lo` when absent).
     pub fn ransac(&self) -> WebResult<crate::register::RansacMode> {
         match self.ransac.as_deref() {
+            None => Ok(Default::default()),
+            Some(name) => name
+                .parse()
+                .map_err(|e: crate::register::ParseMethodError| WebError::invalid(e.to_string())),
+        }
+    }
+
+    /// The hypothesis verification (`icp` when absent).
+    pub fn verify(&self) -> WebResult<crate::register::Verify> {
+        match self.verify.as_deref() {
             None => Ok(Default::default()),
             Some(name) => name
                 .parse()

@@ -118,6 +118,7 @@ impl WasmRegistrar {
         let method = o.method(def_method)?;
         let refine = o.refine(def_refine)?;
         let ransac = o.ransac()?;
+        let verify = o.verify()?;
         let model = convert::cloud(model, model_normals.as_deref(), "model")?;
         let target = convert::cloud(target, target_normals.as_deref(), "target")?;
         let init = init
@@ -135,6 +136,7 @@ impl WasmRegistrar {
             init,
             viewpoint: Default::default(),
             ransac,
+            verify,
         };
         let job = job::Job::new(
             self.engine.clone(),

@@ -66,6 +66,11 @@ pub struct MethodArgs {
     /// score when the viewpoint is known) | open3d (Open3D's: the best hypothesis by fitness).
     #[arg(long, default_value = "lo")]
     ransac: String,
+    /// How a learned method picks its coarse pose among its hypotheses (its RANSAC poses of
+    /// every draw): icp (the one ICP takes to the best view score) | view (the best view
+    /// score as it stands) | first (the network's first pose, the paper's single pass).
+    #[arg(long, default_value = "icp")]
+    verify: String,
 }
 
 impl MethodArgs {
@@ -82,6 +87,10 @@ impl MethodArgs {
 
     fn ransac(&self) -> Result<realreg::register::RansacMode, String> {
         self.ransac.parse().map_err(|e| format!("--ransac: {e}"))
+    }
+
+    fn verify(&self) -> Result<realreg::register::Verify, String> {
+        self.verify.parse().map_err(|e| format!("--verify: {e}"))
     }
 
     fn selection(&self) -> Result<Option<realreg::net::Selection>, String> {
@@ -120,6 +129,9 @@ impl MethodArgs {
         }
         if self.ransac != "lo" {
             s.push_str(&format!(" (ransac {})", self.ransac));
+        }
+        if self.verify != "icp" {
+            s.push_str(&format!(" (verify {})", self.verify));
         }
         s
     }
@@ -184,6 +196,7 @@ fn bop(a: &EvalBopArgs) -> Result<bool, String> {
         ablation: a.m.ablation(),
         draws: a.m.draws,
         ransac: a.m.ransac()?,
+        verify: a.m.verify()?,
     };
     let mut bar = Progress::new("eval bop", 0);
     let e = eval_bop(&cfg, &mut |done, total| bar.update(done, total, ""))?;
@@ -245,6 +258,7 @@ fn run_pairs(m: &MethodArgs, pairs: &[TrainingPair], title: &str) -> Result<Pair
         refine: m.refine()?,
         seed: m.seed,
         ransac: m.ransac()?,
+        verify: m.verify()?,
         ..Default::default()
     };
     let mut bar = Progress::new(title, pairs.len());

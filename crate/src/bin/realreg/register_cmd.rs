@@ -76,6 +76,11 @@ pub struct RegisterCliArgs {
     /// score when the viewpoint is known) | open3d (Open3D's: the best hypothesis by fitness).
     #[arg(long, default_value = "lo")]
     ransac: String,
+    /// How a learned method picks its coarse pose among its hypotheses (its RANSAC poses of
+    /// every draw): icp (the one ICP takes to the best view score) | view (the best view
+    /// score as it stands) | first (the network's first pose, the paper's single pass).
+    #[arg(long, default_value = "icp")]
+    verify: String,
     /// Voxel size (model units; default 0.03 × model diameter).
     #[arg(long)]
     voxel: Option<f32>,
@@ -146,6 +151,7 @@ pub fn register(args: &RegisterCliArgs) -> Result<bool, String> {
         ablation: Default::default(),
         draws: args.draws,
         ransac: args.ransac.parse().map_err(|e| format!("--ransac: {e}"))?,
+        verify: args.verify.parse().map_err(|e| format!("--verify: {e}"))?,
     };
     let start = Instant::now();
     let report = run(&lib_args, &mut || start.elapsed().as_secs_f64() * 1e3)?;

@@ -273,3 +273,56 @@ fn icp_flips_choose_among_the_methods_alternative_hypotheses() {
     assert!(nr > 5.0, "the start's flips were expected to miss: {nr}°");
     assert!(ir > 5.0, "plain icp refines the method's pose only: {ir}°");
 }
+
+#[test]
+fn verification_keeps_the_hypothesis_icp_takes_to_the_best_view_and_keeps_the_others() {
+    use crate::camera::Viewpoint;
+    use crate::register::{Coarse, RegisterOptions, Verify, pipeline, verified_hypothesis};
+    use crate::registration::{InlierStats, RegistrationResult};
+    // As above: the first hypothesis 90° off (ICP stays in a local minimum), a later one 10° off.
+    let (p, pose, _) = refinement_problem(21, 10.0, -5.0, 0.002);
+    let c = p.model.centroid().unwrap();
+    let turn = |axis: Vec3, deg: f32| {
+        let r = glam::Mat3::from_axis_angle(axis.normalize(), deg.to_radians());
+        pose * RigidTransform::new(r, c - r * c)
+    };
+    let first = turn(Vec3::new(1.0, 2.0, -0.5), 90.0);
+    let decoy = turn(Vec3::new(0.2, -1.0, 0.4), 120.0);
+    let near = turn(Vec3::new(-0.3, 1.0, 0.8), 10.0);
+    let poses = [first, decoy, near];
+    let choose = |how| verified_hypothesis(&p, &poses, how, Viewpoint::Origin).unwrap();
+    assert_eq!(choose(Verify::First), 0);
+    assert_eq!(choose(Verify::View), 2);
+    assert_eq!(choose(Verify::Icp), 2);
+    // One hypothesis, or none to choose from: the first.
+    assert_eq!(
+        verified_hypothesis(&p, &poses[..1], Verify::Icp, Viewpoint::Origin).unwrap(),
+        0
+    );
+
+    let result = |t| RegistrationResult::from_transform(t, InlierStats::default(), true, 1);
+    let coarse = Coarse {
+        result: result(first),
+        alternatives: vec![decoy, near],
+        correspondences: Some(7),
+        matches: Vec::new(),
+        fpfh_ms: None,
+    };
+    let verified = |verify| {
+        let mut k = coarse.clone();
+        let opts = RegisterOptions {
+            verify,
+            ..Default::default()
+        };
+        pipeline::verify(&p, &opts, &mut k).unwrap();
+        k
+    };
+    assert_eq!(verified(Verify::First), coarse);
+    let k = verified(Verify::Icp);
+    assert_eq!(k.result.target_from_source, near);
+    // The first pose takes the chosen one's place: icp-flips starts from the same set.
+    assert_eq!(k.alternatives, vec![decoy, first]);
+    assert_eq!(k.correspondences, Some(7));
+    // The coarse pose is the hypothesis itself, with its inlier statistics recomputed.
+    assert!(k.result.fitness > 0.0);
+}
