@@ -37,6 +37,7 @@ export interface RawRegisterOptions {
   numTarget?: number;
   draws?: number;
   ransac?: string;
+  verify?: string;
 }
 /** Options of `WasmRegistrar.trainer`. */
 export interface RawTrainOptions {
