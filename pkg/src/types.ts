@@ -157,9 +157,10 @@ export interface RegistrationResult extends PoseResult {
   /** BPNet: correspondences that went into Kabsch. */
   correspondences?: number;
   /**
-   * BPNet: the matches its pose came from (hard selection's kept columns, or RANSAC's inlier
-   * candidates), 6 floats each: the model-frame source point, then the camera-frame target
-   * point (model units). Draw `cameraFromModel · source → target`.
+   * BPNet: the matches its coarse pose came from (hard selection's kept columns, or the
+   * RANSAC inlier candidates of the hypothesis `verify` kept), 6 floats each: the model-frame
+   * source point, then the camera-frame target point (model units). Draw
+   * `coarse.cameraFromModel · source → target`.
    */
   matches?: Float32Array;
   /** The method's pose before refinement (when refined). */

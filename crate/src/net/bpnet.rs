@@ -154,6 +154,9 @@ pub struct Prediction {
     /// not explain (up to [`HYPOTHESES`] in all, each with at least [`MIN_MATCHES`]
     /// inliers, [`super::select::ransac_hypotheses`]); empty for the other selections.
     pub alternatives: Vec<RigidTransform>,
+    /// The matches each of [`Prediction::alternatives`] came from (its inlier candidates, as
+    /// [`Prediction::matches`] for the pose above), in the same order.
+    pub alternative_matches: Vec<Vec<(u32, u32)>>,
     pub probabilities: MatchProbabilities,
 }
 
@@ -312,6 +315,7 @@ impl Bpnet {
         let mut low_confidence = false;
         let mut kept: Vec<(u32, u32)> = Vec::new();
         let mut alternatives = Vec::new();
+        let mut alternative_matches = Vec::new();
         let (target_from_source, correspondences) = match config.selection {
             Selection::Hard => {
                 let (matches, fallback) =
@@ -346,16 +350,20 @@ impl Bpnet {
                 match hypotheses.as_deref() {
                     Ok([(pose, inliers), rest @ ..]) => {
                         let (pose, inliers) = (*pose, *inliers);
+                        let explained = |pose: &RigidTransform| -> Vec<(u32, u32)> {
+                            candidates
+                                .iter()
+                                .filter(|m| {
+                                    (pose.apply_point(source[m.source]) - target[m.target]).length()
+                                        <= inlier
+                                })
+                                .map(|m| (m.source as u32, m.target as u32))
+                                .collect()
+                        };
                         alternatives = rest.iter().map(|(pose, _)| *pose).collect();
+                        alternative_matches = alternatives.iter().map(explained).collect();
                         low_confidence = inliers < MIN_MATCHES;
-                        kept = candidates
-                            .iter()
-                            .filter(|m| {
-                                (pose.apply_point(source[m.source]) - target[m.target]).length()
-                                    <= inlier
-                            })
-                            .map(|m| (m.source as u32, m.target as u32))
-                            .collect();
+                        kept = explained(&pose);
                         (pose, inliers)
                     }
                     Ok([]) | Err(_) => {
@@ -377,6 +385,7 @@ impl Bpnet {
             low_confidence,
             matches: kept,
             alternatives,
+            alternative_matches,
             probabilities,
         })
     }
@@ -546,6 +555,7 @@ impl Bpnet {
             low_confidence: matches.len() < MIN_MATCHES,
             matches,
             alternatives: Vec::new(),
+            alternative_matches: Vec::new(),
             probabilities: MatchProbabilities {
                 values: Vec::new(),
                 n: 0,

@@ -20,9 +20,13 @@ pub struct Coarse {
     /// Further hypotheses (`camera_from_model`) the [`super::Refine::IcpFlips`] refinement
     /// also starts from: BPNet's further RANSAC poses; none for the classical methods.
     pub alternatives: Vec<RigidTransform>,
+    /// The matches each of [`Coarse::alternatives`] came from, in the same order (as
+    /// [`Coarse::matches`]; empty lists where a method gives none).
+    pub alternative_matches: Vec<Vec<(Vec3, Vec3)>>,
     /// A learned method's correspondences that went into its pose.
     pub correspondences: Option<usize>,
-    /// A learned method's kept matches as (model-frame point, camera-frame point).
+    /// A learned method's kept matches as (model-frame point, camera-frame point): the ones
+    /// its pose came from.
     pub matches: Vec<(Vec3, Vec3)>,
     /// The FPFH-based methods' feature time in ms (part of the stage's; 0 without a clock).
     pub fpfh_ms: Option<f64>,
@@ -33,6 +37,7 @@ impl Coarse {
         Coarse {
             result,
             alternatives: Vec::new(),
+            alternative_matches: Vec::new(),
             correspondences: None,
             matches: Vec::new(),
             fpfh_ms,
@@ -136,28 +141,51 @@ pub fn coarse_from_prediction(
 ) -> Result<Coarse, RegisterError> {
     let pair = network_pair(p, method)?;
     let to_original = |pose| pair.normalisation.to_original(pose);
+    Ok(Coarse {
+        result: dispatch::net_result(p, to_original(&prediction.target_from_source)),
+        alternatives: prediction.alternatives.iter().map(to_original).collect(),
+        alternative_matches: alternative_matches(pair, prediction),
+        correspondences: Some(prediction.correspondences),
+        matches: original_matches(pair, &prediction.matches),
+        fpfh_ms: None,
+    })
+}
+
+/// Matches as (source index, target index) into `pair`'s clouds, as (model-frame point,
+/// camera-frame point) in original units; indices outside the clouds are dropped.
+#[cfg(feature = "net")]
+fn original_matches(pair: &crate::prep::PreparedPair, matches: &[(u32, u32)]) -> Vec<(Vec3, Vec3)> {
     let (m, t) = (pair.normalisation.model(), pair.normalisation.target());
-    let matches = prediction
-        .matches
+    matches
         .iter()
         .filter_map(|&(i, j)| {
             let s = pair.source.points.get(i as usize)?;
             let q = pair.target.points.get(j as usize)?;
             Some((m.invert_point(*s), t.invert_point(*q)))
         })
-        .collect();
-    Ok(Coarse {
-        result: dispatch::net_result(p, to_original(&prediction.target_from_source)),
-        alternatives: prediction.alternatives.iter().map(to_original).collect(),
-        correspondences: Some(prediction.correspondences),
-        matches,
-        fpfh_ms: None,
-    })
+        .collect()
+}
+
+/// [`original_matches`] of each of the prediction's alternatives, one list per alternative
+/// (empty where the prediction has none for it).
+#[cfg(feature = "net")]
+fn alternative_matches(
+    pair: &crate::prep::PreparedPair,
+    prediction: &crate::net::Prediction,
+) -> Vec<Vec<(Vec3, Vec3)>> {
+    (0..prediction.alternatives.len())
+        .map(|k| {
+            prediction
+                .alternative_matches
+                .get(k)
+                .map_or_else(Vec::new, |m| original_matches(pair, m))
+        })
+        .collect()
 }
 
 /// A further draw's prediction (on `pair`, one of [`Prepared::net_draws`]) into `coarse`:
-/// its pose and its hypotheses, in original units, become further hypotheses of the
-/// refinement (the first draw's pose stays the coarse result).
+/// its pose and its hypotheses, in original units, with their matches, become further
+/// hypotheses (the first draw's pose stays the coarse result until [`verify`]).
 #[cfg(feature = "net")]
 pub fn add_draw(
     coarse: &mut Coarse,
@@ -167,13 +195,19 @@ pub fn add_draw(
     let to_original = |pose| pair.normalisation.to_original(pose);
     let poses = std::iter::once(&prediction.target_from_source).chain(&prediction.alternatives);
     coarse.alternatives.extend(poses.map(to_original));
+    coarse
+        .alternative_matches
+        .push(original_matches(pair, &prediction.matches));
+    coarse
+        .alternative_matches
+        .extend(alternative_matches(pair, prediction));
 }
 
 /// The last step of a learned method's coarse stage, once every draw is in
 /// ([`add_draw`]): the hypothesis [`super::verified_hypothesis`] keeps by `opts.verify`
-/// becomes the coarse result, and the first pose takes its place among the alternatives (the
-/// set the `icp-flips` refinement starts from is unchanged). The kept matches and their count
-/// stay those of the first draw's network output.
+/// becomes the coarse result, with its matches and their count, and the first pose (with
+/// its matches) takes its place among the alternatives, so the set the `icp-flips`
+/// refinement starts from is unchanged.
 pub fn verify(
     p: &Prepared,
     opts: &RegisterOptions,
@@ -187,6 +221,15 @@ pub fn verify(
         if let Some(slot) = coarse.alternatives.get_mut(i) {
             *slot = coarse.result.target_from_source;
             coarse.result = dispatch::net_result(p, chosen);
+            coarse
+                .alternative_matches
+                .resize_with(coarse.alternatives.len(), Vec::new);
+            if let Some(m) = coarse.alternative_matches.get_mut(i) {
+                std::mem::swap(m, &mut coarse.matches);
+                if coarse.correspondences.is_some() {
+                    coarse.correspondences = Some(coarse.matches.len());
+                }
+            }
         }
     }
     Ok(())

@@ -371,15 +371,20 @@ fn the_stages_one_at_a_time_give_register_with_bit_for_bit() {
     let prediction = net
         .predict(&pair.source.points, &pair.target.points, &device)
         .unwrap();
-    let mut coarse = pipeline::coarse_from_prediction(&p, opts.method, &prediction).unwrap();
+    let unverified = pipeline::coarse_from_prediction(&p, opts.method, &prediction).unwrap();
+    assert_eq!(unverified.correspondences, Some(prediction.correspondences));
+    assert_eq!(unverified.matches.len(), prediction.matches.len());
+    assert_eq!(unverified.alternatives.len(), prediction.alternatives.len());
+    assert_eq!(
+        unverified.alternative_matches.len(),
+        unverified.alternatives.len()
+    );
+    let mut coarse = unverified.clone();
     pipeline::verify(&p, &opts, &mut coarse).unwrap();
     assert_eq!(
         coarse,
         pipeline::coarse(&p, &opts, Some(n), &mut || 0.0).unwrap()
     );
-    assert_eq!(coarse.correspondences, Some(prediction.correspondences));
-    assert_eq!(coarse.matches.len(), prediction.matches.len());
-    assert_eq!(coarse.alternatives.len(), prediction.alternatives.len());
     let refined = pipeline::refine(&p, &opts, &coarse).unwrap();
     let staged = pipeline::finish(&p, &opts, coarse, refined, 0.0);
     assert_eq!(staged, whole);
@@ -783,4 +788,69 @@ fn further_draws_of_the_network_input_add_hypotheses_and_keep_the_first_pose() {
         v
     };
     assert_eq!(all(&verified), all(&three));
+}
+
+#[cfg(feature = "net")]
+#[test]
+fn every_hypothesis_keeps_the_matches_it_came_from_through_verification() {
+    use crate::net::{cpu, test_support};
+    // The fixture network with RANSAC selection on the LM-O object, three draws: many
+    // hypotheses. Whichever one
+    // verification keeps, the coarse matches are that pose's RANSAC inliers, and each
+    // alternative's matches are its own.
+    let (model, target, _) = lmo();
+    let device = cpu();
+    let mut net = test_support::network(&device);
+    net.config.selection = crate::net::Selection::Ransac;
+    let prepare = crate::prep::PrepareConfig {
+        draws: 3,
+        ..Default::default()
+    };
+    let opts = RegisterOptions {
+        method: Method::Bpnet,
+        ..Default::default()
+    };
+    let p = prepare_for(&model, &target, &opts, Some(&prepare)).unwrap();
+    let n = NetRef {
+        net: &net,
+        device: &device,
+        prepare: &prepare,
+    };
+    let coarse = pipeline::coarse(&p, &opts, Some(n), &mut || 0.0).unwrap();
+    assert_eq!(coarse.alternative_matches.len(), coarse.alternatives.len());
+    assert!(
+        coarse.alternatives.len() >= 2,
+        "{}",
+        coarse.alternatives.len()
+    );
+    // RANSAC's inlier distance (1.5 network voxels) in the clouds' unit, with slack for the
+    // round trip through the normalisation.
+    let scale = p.net.as_ref().unwrap().normalisation.target().scale;
+    let inlier = 1.5 * net.config().input.voxel_size / scale * 1.001 + 1e-3;
+    let explained = |pose: &RigidTransform, matches: &[(Vec3, Vec3)]| {
+        matches
+            .iter()
+            .all(|(m, c)| (pose.apply_point(*m) - *c).length() <= inlier)
+    };
+    assert!(!coarse.matches.is_empty());
+    assert!(explained(
+        &coarse.result.target_from_source,
+        &coarse.matches
+    ));
+    assert_eq!(coarse.correspondences, Some(coarse.matches.len()));
+    for (pose, matches) in coarse.alternatives.iter().zip(&coarse.alternative_matches) {
+        assert!(explained(pose, matches));
+    }
+    let first = RegisterOptions {
+        verify: Verify::First,
+        ..opts
+    };
+    let unverified = pipeline::coarse(&p, &first, Some(n), &mut || 0.0).unwrap();
+    // The case exercises the swap: verification kept another hypothesis than the first, and
+    // the first's matches went with it into the alternatives.
+    assert_ne!(
+        unverified.result.target_from_source,
+        coarse.result.target_from_source
+    );
+    assert!(coarse.alternative_matches.contains(&unverified.matches));
 }

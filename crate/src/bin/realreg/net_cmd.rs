@@ -92,21 +92,24 @@ pub struct RecipeArgs {
     size: String,
     #[command(flatten)]
     widths: WidthArgs,
-    /// Source and target points per pair, e.g. 1024,768 (the reference) or 256,192.
-    #[arg(long, value_delimiter = ',', default_value = "256,192")]
-    points: Vec<usize>,
+    /// Source and target points per pair, e.g. 1024,768 (the reference) or 256,192 (the
+    /// default; a resumed `train` takes its checkpoint's).
+    #[arg(long, value_delimiter = ',')]
+    points: Option<Vec<usize>>,
     /// Voxel edge for both clouds, normalised units (default: the reference's 0.0354 scaled
-    /// by √(1024 / source points), so the voxel grid keeps about as many cells as points).
+    /// by √(1024 / source points), so the voxel grid keeps about as many cells as points; a
+    /// resumed `train` takes its checkpoint's).
     #[arg(long)]
     voxel: Option<f32>,
     /// Label match distance, normalised units (default: 0.05 scaled as the voxel).
     #[arg(long)]
     match_threshold: Option<f32>,
     /// DGCNN's first-layer edge features: xyz (the reference) | invariant (rotation- and
-    /// mirror-invariant point-pair features) | chiral (invariant plus a channel that changes
-    /// sign in a mirror). `--edge` is the old name.
-    #[arg(long = "edge-features", alias = "edge", default_value = "invariant")]
-    edge: String,
+    /// mirror-invariant point-pair features; the default) | chiral (invariant plus a channel
+    /// that changes sign in a mirror). `--edge` is the old name. A resumed `train` takes its
+    /// checkpoint's.
+    #[arg(long = "edge-features", alias = "edge")]
+    edge: Option<String>,
     /// Sinkhorn iterations (the reference: 50).
     #[arg(long, default_value_t = 10)]
     sinkhorn_iters: usize,
@@ -173,7 +176,44 @@ pub struct RecipeArgs {
     no_voxel: bool,
 }
 
+/// `--points` when none is given (and no checkpoint is resumed).
+const DEFAULT_POINTS: [usize; 2] = [256, 192];
+
 impl RecipeArgs {
+    /// `--edge-features` as given, or the default.
+    pub fn edge_features(&self) -> &str {
+        self.edge.as_deref().unwrap_or("invariant")
+    }
+
+    /// The recipe with the network-input flags the command line left out (`--edge-features`,
+    /// `--points`, `--voxel`) taken from `edges` / `input`, a checkpoint's; the flags taken,
+    /// as the command line would give them. Flags that were given stay as they are (a
+    /// resume refuses them when they differ from the checkpoint).
+    pub fn with_network_of(
+        &self,
+        edges: EdgeFeatures,
+        input: &InputConfig,
+    ) -> (RecipeArgs, Vec<String>) {
+        let mut r = self.clone();
+        let mut taken = Vec::new();
+        if r.edge.is_none() {
+            r.edge = Some(edges.name().to_owned());
+            taken.push(format!("--edge-features {}", edges.name()));
+        }
+        if r.points.is_none() {
+            r.points = Some(vec![input.num_source, input.num_target]);
+            taken.push(format!(
+                "--points {},{}",
+                input.num_source, input.num_target
+            ));
+        }
+        if r.voxel.is_none() {
+            r.voxel = Some(input.voxel_size);
+            taken.push(format!("--voxel {}", input.voxel_size));
+        }
+        (r, taken)
+    }
+
     /// The network configuration with its input section, and the pair generator settings.
     pub fn build(&self) -> Result<(BpnetConfig, PairConfig), String> {
         let mut net = BpnetConfig::preset(&self.size)
@@ -189,7 +229,7 @@ impl RecipeArgs {
             "running" => BnMode::Running,
             other => return Err(format!("--bn {other:?}: expected current or running")),
         };
-        net.edge_features = parse_edge_features("--edge-features", &self.edge)?;
+        net.edge_features = parse_edge_features("--edge-features", self.edge_features())?;
         net.selection = parse_selection(&self.selection)?;
         if !(self.match_weight.is_finite() && self.match_weight > 0.0) {
             return Err(format!(
@@ -202,7 +242,8 @@ impl RecipeArgs {
         }
         net.sinkhorn.iterations = self.sinkhorn_iters;
         net.sinkhorn.absorb_every = self.sinkhorn_absorb.max(1);
-        let [n, m] = <[usize; 2]>::try_from(self.points.as_slice())
+        let points = self.points.as_deref().unwrap_or(&DEFAULT_POINTS);
+        let [n, m] = <[usize; 2]>::try_from(points)
             .map_err(|_| "--points takes two counts, source,target (e.g. 1024,768)".to_owned())?;
         if n < 16 || m < 16 {
             return Err(format!(
@@ -309,7 +350,7 @@ impl RecipeArgs {
     }
 }
 
-#[derive(Args)]
+#[derive(Args, Clone)]
 pub struct TrainArgs {
     /// Output directory (log.jsonl, checkpoint/, weights.rrw); an existing checkpoint there
     /// is resumed.
@@ -352,6 +393,25 @@ pub struct TrainArgs {
 
 pub fn train(args: &TrainArgs) -> Result<bool, String> {
     args.recipe.set_threads();
+    // A resumed run trains the network of its checkpoint: the input flags left out are its.
+    let recipe = match checkpoint_network(&args.out)? {
+        Some((edges, input)) => {
+            let (recipe, taken) = args.recipe.with_network_of(edges, &input);
+            if !taken.is_empty() {
+                eprintln!(
+                    "train: resuming {} with its checkpoint's {}",
+                    args.out.display(),
+                    taken.join(" ")
+                );
+            }
+            recipe
+        }
+        None => args.recipe.clone(),
+    };
+    let args = &TrainArgs {
+        recipe,
+        ..args.clone()
+    };
     let (net, pair) = args.recipe.build()?;
     let mut cfg = RunConfig::new(args.out.clone(), args.data.clone());
     cfg.net = net;
@@ -388,6 +448,22 @@ pub fn train(args: &TrainArgs) -> Result<bool, String> {
         println!("{v}");
     }
     Ok(true)
+}
+
+/// The edge features and input of the network in `out/checkpoint`, when there is one (read
+/// from its weights file's header).
+fn checkpoint_network(
+    out: &std::path::Path,
+) -> Result<Option<(EdgeFeatures, InputConfig)>, String> {
+    let dir = out.join("checkpoint");
+    let Some(c) = realreg::train::Checkpoint::read(&dir).map_err(|e| e.to_string())? else {
+        return Ok(None);
+    };
+    let path = c.weights_path(&dir);
+    let bytes = std::fs::read(&path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let (header, _) = realreg::net::weights::read_header(&bytes)
+        .map_err(|e| format!("{}: {e}", path.display()))?;
+    Ok(Some((header.config.edge_features, header.config.input)))
 }
 
 #[derive(Args)]
@@ -471,7 +547,7 @@ pub fn bench_train(args: &BenchTrainArgs) -> Result<bool, String> {
     let mut v = serde_json::to_value(&report).map_err(|e| e.to_string())?;
     if let Some(o) = v.as_object_mut() {
         o.insert("threads".into(), json!(rayon_threads(args.recipe.threads)));
-        o.insert("edge".into(), json!(args.recipe.edge));
+        o.insert("edge".into(), json!(args.recipe.edge_features()));
         o.insert("peak_rss_mib".into(), json!(peak_rss_mib()));
     }
     if args.json {

@@ -301,11 +301,14 @@ fn verification_keeps_the_hypothesis_icp_takes_to_the_best_view_and_keeps_the_ot
     );
 
     let result = |t| RegistrationResult::from_transform(t, InlierStats::default(), true, 1);
+    // Each hypothesis with its own matches (stand-ins: one, two and three of them).
+    let matches = |n: usize| vec![(Vec3::X, Vec3::Y); n];
     let coarse = Coarse {
         result: result(first),
         alternatives: vec![decoy, near],
-        correspondences: Some(7),
-        matches: Vec::new(),
+        alternative_matches: vec![matches(2), matches(3)],
+        correspondences: Some(1),
+        matches: matches(1),
         fpfh_ms: None,
     };
     let verified = |verify| {
@@ -320,9 +323,12 @@ fn verification_keeps_the_hypothesis_icp_takes_to_the_best_view_and_keeps_the_ot
     assert_eq!(verified(Verify::First), coarse);
     let k = verified(Verify::Icp);
     assert_eq!(k.result.target_from_source, near);
-    // The first pose takes the chosen one's place: icp-flips starts from the same set.
+    // The first pose takes the chosen one's place: icp-flips starts from the same set. The
+    // matches travel with their hypothesis.
     assert_eq!(k.alternatives, vec![decoy, first]);
-    assert_eq!(k.correspondences, Some(7));
+    assert_eq!(k.matches, matches(3));
+    assert_eq!(k.alternative_matches, vec![matches(2), matches(1)]);
+    assert_eq!(k.correspondences, Some(3));
     // The coarse pose is the hypothesis itself, with its inlier statistics recomputed.
     assert!(k.result.fitness > 0.0);
 }
