@@ -31,7 +31,7 @@ pub mod transformer;
 pub mod vector;
 pub mod weights;
 
-pub use bpnet::{Bpnet, NetInput, Prediction};
+pub use bpnet::{Bpnet, NetInput, Prediction, Support};
 pub use config::{
     BnMode, BpnetConfig, ConfigError, EdgeFeatures, InputConfig, Matcher, NetSize, Selection,
     SinkhornConfig,

@@ -39,7 +39,7 @@ mod refine;
 mod tests;
 
 pub use method::{Method, ParseMethodError, RansacMode, Refine, Verify};
-pub use pipeline::Coarse;
+pub use pipeline::{Coarse, HypothesisMatches};
 pub use prepare::{Prepared, prepare, prepare_for};
 pub(crate) use refine::best_refinement;
 pub use refine::{

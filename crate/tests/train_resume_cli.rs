@@ -72,6 +72,10 @@ fn a_resume_takes_the_checkpoints_network_flags_and_refuses_contradicting_ones()
     let (code, err) = train(&out, 6, &["--edge-features", "xyz"]);
     assert_ne!(code, 0);
     assert!(
+        !err.contains("resuming"),
+        "a refused resume announced itself: {err}"
+    );
+    assert!(
         err.contains("--edge-features chiral --points 32,24")
             && err.contains("--edge-features xyz"),
         "{err}"

@@ -133,6 +133,15 @@ impl NetInput {
     }
 }
 
+/// The matches a pose hypothesis came from ([`Prediction::alternative_support`]).
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct Support {
+    /// Correspondences that went into the pose (RANSAC's inlier count).
+    pub correspondences: usize,
+    /// (source index, target index) into the fed clouds, as [`Prediction::matches`].
+    pub matches: Vec<(u32, u32)>,
+}
+
 /// What one pair's forward pass gives after selection and Kabsch.
 #[derive(Clone, Debug)]
 pub struct Prediction {
@@ -154,9 +163,10 @@ pub struct Prediction {
     /// not explain (up to [`HYPOTHESES`] in all, each with at least [`MIN_MATCHES`]
     /// inliers, [`super::select::ransac_hypotheses`]); empty for the other selections.
     pub alternatives: Vec<RigidTransform>,
-    /// The matches each of [`Prediction::alternatives`] came from (its inlier candidates, as
-    /// [`Prediction::matches`] for the pose above), in the same order.
-    pub alternative_matches: Vec<Vec<(u32, u32)>>,
+    /// What each of [`Prediction::alternatives`] came from, in the same order: the
+    /// candidates it explains among those the poses before it leave (the set sequential
+    /// RANSAC fitted it on), and RANSAC's inlier count for it.
+    pub alternative_support: Vec<Support>,
     pub probabilities: MatchProbabilities,
 }
 
@@ -315,7 +325,7 @@ impl Bpnet {
         let mut low_confidence = false;
         let mut kept: Vec<(u32, u32)> = Vec::new();
         let mut alternatives = Vec::new();
-        let mut alternative_matches = Vec::new();
+        let mut alternative_support = Vec::new();
         let (target_from_source, correspondences) = match config.selection {
             Selection::Hard => {
                 let (matches, fallback) =
@@ -350,20 +360,30 @@ impl Bpnet {
                 match hypotheses.as_deref() {
                     Ok([(pose, inliers), rest @ ..]) => {
                         let (pose, inliers) = (*pose, *inliers);
-                        let explained = |pose: &RigidTransform| -> Vec<(u32, u32)> {
-                            candidates
-                                .iter()
-                                .filter(|m| {
+                        // Each pose's matches: the candidates it explains among those the
+                        // poses before it leave, as sequential RANSAC split them.
+                        let mut left = candidates.clone();
+                        let mut take = |pose: &RigidTransform| -> Vec<(u32, u32)> {
+                            let (mine, rest): (Vec<_>, Vec<_>) =
+                                std::mem::take(&mut left).into_iter().partition(|m| {
                                     (pose.apply_point(source[m.source]) - target[m.target]).length()
                                         <= inlier
-                                })
+                                });
+                            left = rest;
+                            mine.iter()
                                 .map(|m| (m.source as u32, m.target as u32))
                                 .collect()
                         };
+                        kept = take(&pose);
                         alternatives = rest.iter().map(|(pose, _)| *pose).collect();
-                        alternative_matches = alternatives.iter().map(explained).collect();
+                        alternative_support = rest
+                            .iter()
+                            .map(|(pose, inliers)| Support {
+                                correspondences: *inliers,
+                                matches: take(pose),
+                            })
+                            .collect();
                         low_confidence = inliers < MIN_MATCHES;
-                        kept = explained(&pose);
                         (pose, inliers)
                     }
                     Ok([]) | Err(_) => {
@@ -385,7 +405,7 @@ impl Bpnet {
             low_confidence,
             matches: kept,
             alternatives,
-            alternative_matches,
+            alternative_support,
             probabilities,
         })
     }
@@ -555,7 +575,7 @@ impl Bpnet {
             low_confidence: matches.len() < MIN_MATCHES,
             matches,
             alternatives: Vec::new(),
-            alternative_matches: Vec::new(),
+            alternative_support: Vec::new(),
             probabilities: MatchProbabilities {
                 values: Vec::new(),
                 n: 0,

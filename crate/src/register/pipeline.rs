@@ -18,11 +18,13 @@ pub struct Coarse {
     /// clouds at the ICP distance.
     pub result: RegistrationResult,
     /// Further hypotheses (`camera_from_model`) the [`super::Refine::IcpFlips`] refinement
-    /// also starts from: BPNet's further RANSAC poses; none for the classical methods.
+    /// also starts from: a learned method's other RANSAC poses and every further draw's
+    /// poses (after [`verify`], the first draw's pose among them when another was kept);
+    /// none for the classical methods.
     pub alternatives: Vec<RigidTransform>,
-    /// The matches each of [`Coarse::alternatives`] came from, in the same order (as
-    /// [`Coarse::matches`]; empty lists where a method gives none).
-    pub alternative_matches: Vec<Vec<(Vec3, Vec3)>>,
+    /// What each of [`Coarse::alternatives`] came from, in the same order (as
+    /// [`Coarse::correspondences`] and [`Coarse::matches`] for the pose).
+    pub alternative_support: Vec<HypothesisMatches>,
     /// A learned method's correspondences that went into its pose.
     pub correspondences: Option<usize>,
     /// A learned method's kept matches as (model-frame point, camera-frame point): the ones
@@ -32,12 +34,20 @@ pub struct Coarse {
     pub fpfh_ms: Option<f64>,
 }
 
+/// The matches a hypothesis of [`Coarse`] came from, and their count.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct HypothesisMatches {
+    pub correspondences: Option<usize>,
+    /// (model-frame point, camera-frame point), as [`Coarse::matches`].
+    pub matches: Vec<(Vec3, Vec3)>,
+}
+
 impl Coarse {
     fn classical((result, fpfh_ms): (RegistrationResult, Option<f64>)) -> Self {
         Coarse {
             result,
             alternatives: Vec::new(),
-            alternative_matches: Vec::new(),
+            alternative_support: Vec::new(),
             correspondences: None,
             matches: Vec::new(),
             fpfh_ms,
@@ -144,7 +154,7 @@ pub fn coarse_from_prediction(
     Ok(Coarse {
         result: dispatch::net_result(p, to_original(&prediction.target_from_source)),
         alternatives: prediction.alternatives.iter().map(to_original).collect(),
-        alternative_matches: alternative_matches(pair, prediction),
+        alternative_support: alternative_support(pair, prediction),
         correspondences: Some(prediction.correspondences),
         matches: original_matches(pair, &prediction.matches),
         fpfh_ms: None,
@@ -166,19 +176,20 @@ fn original_matches(pair: &crate::prep::PreparedPair, matches: &[(u32, u32)]) ->
         .collect()
 }
 
-/// [`original_matches`] of each of the prediction's alternatives, one list per alternative
-/// (empty where the prediction has none for it).
+/// What each of the prediction's alternatives came from, in original units, one per
+/// alternative (empty where the prediction has none for it).
 #[cfg(feature = "net")]
-fn alternative_matches(
+fn alternative_support(
     pair: &crate::prep::PreparedPair,
     prediction: &crate::net::Prediction,
-) -> Vec<Vec<(Vec3, Vec3)>> {
+) -> Vec<HypothesisMatches> {
     (0..prediction.alternatives.len())
-        .map(|k| {
-            prediction
-                .alternative_matches
-                .get(k)
-                .map_or_else(Vec::new, |m| original_matches(pair, m))
+        .map(|k| match prediction.alternative_support.get(k) {
+            Some(s) => HypothesisMatches {
+                correspondences: Some(s.correspondences),
+                matches: original_matches(pair, &s.matches),
+            },
+            None => HypothesisMatches::default(),
         })
         .collect()
 }
@@ -195,19 +206,21 @@ pub fn add_draw(
     let to_original = |pose| pair.normalisation.to_original(pose);
     let poses = std::iter::once(&prediction.target_from_source).chain(&prediction.alternatives);
     coarse.alternatives.extend(poses.map(to_original));
+    coarse.alternative_support.push(HypothesisMatches {
+        correspondences: Some(prediction.correspondences),
+        matches: original_matches(pair, &prediction.matches),
+    });
     coarse
-        .alternative_matches
-        .push(original_matches(pair, &prediction.matches));
-    coarse
-        .alternative_matches
-        .extend(alternative_matches(pair, prediction));
+        .alternative_support
+        .extend(alternative_support(pair, prediction));
+    debug_assert_eq!(coarse.alternative_support.len(), coarse.alternatives.len());
 }
 
 /// The last step of a learned method's coarse stage, once every draw is in
 /// ([`add_draw`]): the hypothesis [`super::verified_hypothesis`] keeps by `opts.verify`
 /// becomes the coarse result, with its matches and their count, and the first pose (with
-/// its matches) takes its place among the alternatives, so the set the `icp-flips`
-/// refinement starts from is unchanged.
+/// its own) takes its place among the alternatives: the set the `icp-flips` refinement
+/// starts from is unchanged (its order is not, so equal view scores may resolve otherwise).
 pub fn verify(
     p: &Prepared,
     opts: &RegisterOptions,
@@ -221,14 +234,10 @@ pub fn verify(
         if let Some(slot) = coarse.alternatives.get_mut(i) {
             *slot = coarse.result.target_from_source;
             coarse.result = dispatch::net_result(p, chosen);
-            coarse
-                .alternative_matches
-                .resize_with(coarse.alternatives.len(), Vec::new);
-            if let Some(m) = coarse.alternative_matches.get_mut(i) {
-                std::mem::swap(m, &mut coarse.matches);
-                if coarse.correspondences.is_some() {
-                    coarse.correspondences = Some(coarse.matches.len());
-                }
+            debug_assert_eq!(coarse.alternative_support.len(), coarse.alternatives.len());
+            if let Some(h) = coarse.alternative_support.get_mut(i) {
+                std::mem::swap(&mut h.matches, &mut coarse.matches);
+                std::mem::swap(&mut h.correspondences, &mut coarse.correspondences);
             }
         }
     }

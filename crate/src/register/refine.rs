@@ -141,7 +141,7 @@ pub(crate) fn best_refinement(
 /// otherwise the best by [`crate::registration::view_score`] at one voxel, of the pose as it
 /// stands ([`Verify::View`]) or after [`refine_icp`] ([`Verify::Icp`]), the first of equals.
 /// A hypothesis whose ICP fails, or whose score is not a number, is passed over; 0 when none
-/// scores or `poses` holds fewer than two.
+/// scores, `poses` holds fewer than two, or the clouds cannot be indexed.
 pub fn verified_hypothesis(
     p: &Prepared,
     poses: &[RigidTransform],
@@ -151,7 +151,10 @@ pub fn verified_hypothesis(
     if how == Verify::First || poses.len() < 2 {
         return Ok(0);
     }
-    let indices = PairIndex::build(p)?;
+    // Clouds the trees cannot take leave the first hypothesis, as the method gave it.
+    let Ok(indices) = PairIndex::build(p) else {
+        return Ok(0);
+    };
     let mut best: Option<(f32, usize)> = None;
     for (k, pose) in poses.iter().enumerate() {
         let scored = match how {
@@ -207,10 +210,10 @@ fn principal_flips(points: &[glam::Vec3]) -> Vec<RigidTransform> {
 /// The refinement stage ([`super::pipeline::refine`], run by [`super::register_with`] and the
 /// npm package's staged job):
 /// [`Refine::Icp`] runs [`refine_icp`] from the method's pose `start`; [`Refine::IcpFlips`]
-/// runs [`refine_icp`] from `start`, from each of the method's `alternatives` (BPNet's
-/// further RANSAC hypotheses, [`crate::net::Prediction::alternatives`]; none for the
-/// classical methods), and from each of those turned 180° about the model's three principal
-/// axes, and keeps the best by [`crate::registration::view_score`].
+/// runs [`refine_icp`] from `start`, from each of the method's `alternatives` (a learned
+/// method's other hypotheses, [`super::Coarse::alternatives`]; none for the classical
+/// methods), and from each of those turned 180° about the model's three principal axes, and
+/// keeps the best by [`crate::registration::view_score`].
 pub fn refine(
     p: &Prepared,
     how: Refine,

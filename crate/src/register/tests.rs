@@ -376,7 +376,7 @@ fn the_stages_one_at_a_time_give_register_with_bit_for_bit() {
     assert_eq!(unverified.matches.len(), prediction.matches.len());
     assert_eq!(unverified.alternatives.len(), prediction.alternatives.len());
     assert_eq!(
-        unverified.alternative_matches.len(),
+        unverified.alternative_support.len(),
         unverified.alternatives.len()
     );
     let mut coarse = unverified.clone();
@@ -795,9 +795,8 @@ fn further_draws_of_the_network_input_add_hypotheses_and_keep_the_first_pose() {
 fn every_hypothesis_keeps_the_matches_it_came_from_through_verification() {
     use crate::net::{cpu, test_support};
     // The fixture network with RANSAC selection on the LM-O object, three draws: many
-    // hypotheses. Whichever one
-    // verification keeps, the coarse matches are that pose's RANSAC inliers, and each
-    // alternative's matches are its own.
+    // hypotheses. Whichever one verification keeps, the coarse matches are that pose's
+    // RANSAC inliers, with its count, and each alternative keeps its own.
     let (model, target, _) = lmo();
     let device = cpu();
     let mut net = test_support::network(&device);
@@ -817,7 +816,7 @@ fn every_hypothesis_keeps_the_matches_it_came_from_through_verification() {
         prepare: &prepare,
     };
     let coarse = pipeline::coarse(&p, &opts, Some(n), &mut || 0.0).unwrap();
-    assert_eq!(coarse.alternative_matches.len(), coarse.alternatives.len());
+    assert_eq!(coarse.alternative_support.len(), coarse.alternatives.len());
     assert!(
         coarse.alternatives.len() >= 2,
         "{}",
@@ -837,9 +836,10 @@ fn every_hypothesis_keeps_the_matches_it_came_from_through_verification() {
         &coarse.result.target_from_source,
         &coarse.matches
     ));
-    assert_eq!(coarse.correspondences, Some(coarse.matches.len()));
-    for (pose, matches) in coarse.alternatives.iter().zip(&coarse.alternative_matches) {
-        assert!(explained(pose, matches));
+    assert!(coarse.correspondences.is_some_and(|c| c >= 3));
+    for (pose, h) in coarse.alternatives.iter().zip(&coarse.alternative_support) {
+        assert!(!h.matches.is_empty() && explained(pose, &h.matches));
+        assert!(h.correspondences.is_some_and(|c| c >= 3));
     }
     let first = RegisterOptions {
         verify: Verify::First,
@@ -852,5 +852,8 @@ fn every_hypothesis_keeps_the_matches_it_came_from_through_verification() {
         unverified.result.target_from_source,
         coarse.result.target_from_source
     );
-    assert!(coarse.alternative_matches.contains(&unverified.matches));
+    assert!(!unverified.matches.is_empty());
+    assert!(coarse.alternative_support.iter().any(|h| {
+        h.matches == unverified.matches && h.correspondences == unverified.correspondences
+    }));
 }

@@ -130,8 +130,11 @@ impl MethodArgs {
         if self.ransac != "lo" {
             s.push_str(&format!(" (ransac {})", self.ransac));
         }
-        if self.verify != "icp" {
-            s.push_str(&format!(" (verify {})", self.verify));
+        if let Ok(v) = self.verify()
+            && v != realreg::register::Verify::default()
+            && self.method().is_ok_and(|m| m.is_learned())
+        {
+            s.push_str(&format!(" (verify {v})"));
         }
         s
     }

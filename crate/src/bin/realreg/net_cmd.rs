@@ -186,9 +186,11 @@ impl RecipeArgs {
     }
 
     /// The recipe with the network-input flags the command line left out (`--edge-features`,
-    /// `--points`, `--voxel`) taken from `edges` / `input`, a checkpoint's; the flags taken,
-    /// as the command line would give them. Flags that were given stay as they are (a
-    /// resume refuses them when they differ from the checkpoint).
+    /// `--points`, and `--voxel` when `--points` is left out too) taken from `edges` /
+    /// `input`, a checkpoint's; the flags taken, as the command line would give them. Flags
+    /// that were given stay as they are (a resume refuses them when they differ from the
+    /// checkpoint). A checkpoint written before weights files recorded their input reads as
+    /// 1024 / 768 points (the header's default).
     pub fn with_network_of(
         &self,
         edges: EdgeFeatures,
@@ -207,7 +209,9 @@ impl RecipeArgs {
                 input.num_source, input.num_target
             ));
         }
-        if r.voxel.is_none() {
+        // The voxel follows the points unless given: a run that asks for other points gets
+        // the voxel of those points, and the refusal names what it asked for.
+        if r.voxel.is_none() && self.points.is_none() {
             r.voxel = Some(input.voxel_size);
             taken.push(format!("--voxel {}", input.voxel_size));
         }
@@ -394,20 +398,23 @@ pub struct TrainArgs {
 pub fn train(args: &TrainArgs) -> Result<bool, String> {
     args.recipe.set_threads();
     // A resumed run trains the network of its checkpoint: the input flags left out are its.
-    let recipe = match checkpoint_network(&args.out)? {
+    let (recipe, taken) = match checkpoint_network(&args.out)? {
         Some((edges, input)) => {
             let (recipe, taken) = args.recipe.with_network_of(edges, &input);
-            if !taken.is_empty() {
-                eprintln!(
-                    "train: resuming {} with its checkpoint's {}",
-                    args.out.display(),
-                    taken.join(" ")
-                );
-            }
-            recipe
+            // Named only when the resume goes ahead (`run` refuses a contradicting flag).
+            let (net, _) = recipe.build()?;
+            let agrees = net.edge_features == edges && net.input == input;
+            (recipe, if agrees { taken } else { Vec::new() })
         }
-        None => args.recipe.clone(),
+        None => (args.recipe.clone(), Vec::new()),
     };
+    if !taken.is_empty() {
+        eprintln!(
+            "train: resuming {} with its checkpoint's {}",
+            args.out.display(),
+            taken.join(" ")
+        );
+    }
     let args = &TrainArgs {
         recipe,
         ..args.clone()

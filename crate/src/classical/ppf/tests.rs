@@ -277,7 +277,9 @@ fn icp_flips_choose_among_the_methods_alternative_hypotheses() {
 #[test]
 fn verification_keeps_the_hypothesis_icp_takes_to_the_best_view_and_keeps_the_others() {
     use crate::camera::Viewpoint;
-    use crate::register::{Coarse, RegisterOptions, Verify, pipeline, verified_hypothesis};
+    use crate::register::{
+        Coarse, HypothesisMatches, RegisterOptions, Verify, pipeline, verified_hypothesis,
+    };
     use crate::registration::{InlierStats, RegistrationResult};
     // As above: the first hypothesis 90° off (ICP stays in a local minimum), a later one 10° off.
     let (p, pose, _) = refinement_problem(21, 10.0, -5.0, 0.002);
@@ -301,13 +303,18 @@ fn verification_keeps_the_hypothesis_icp_takes_to_the_best_view_and_keeps_the_ot
     );
 
     let result = |t| RegistrationResult::from_transform(t, InlierStats::default(), true, 1);
-    // Each hypothesis with its own matches (stand-ins: one, two and three of them).
+    // Each hypothesis with its own matches (stand-ins: one, two and three of them) and
+    // correspondence count (10, 20, 30).
     let matches = |n: usize| vec![(Vec3::X, Vec3::Y); n];
+    let support = |n: usize| HypothesisMatches {
+        correspondences: Some(10 * n),
+        matches: matches(n),
+    };
     let coarse = Coarse {
         result: result(first),
         alternatives: vec![decoy, near],
-        alternative_matches: vec![matches(2), matches(3)],
-        correspondences: Some(1),
+        alternative_support: vec![support(2), support(3)],
+        correspondences: Some(10),
         matches: matches(1),
         fpfh_ms: None,
     };
@@ -327,8 +334,8 @@ fn verification_keeps_the_hypothesis_icp_takes_to_the_best_view_and_keeps_the_ot
     // matches travel with their hypothesis.
     assert_eq!(k.alternatives, vec![decoy, first]);
     assert_eq!(k.matches, matches(3));
-    assert_eq!(k.alternative_matches, vec![matches(2), matches(1)]);
-    assert_eq!(k.correspondences, Some(3));
+    assert_eq!(k.correspondences, Some(30));
+    assert_eq!(k.alternative_support, vec![support(2), support(1)]);
     // The coarse pose is the hypothesis itself, with its inlier statistics recomputed.
     assert!(k.result.fitness > 0.0);
 }
