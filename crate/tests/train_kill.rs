@@ -7,40 +7,21 @@
 //! data's `train` meshes, a checkpoint after every iteration, so kills land inside saves.
 
 use std::io::Read;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use rand::{Rng, SeedableRng};
 use realreg::train::Checkpoint;
 
-fn data_dir() -> PathBuf {
-    std::env::var_os("REALREG_DATA")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/data"))
-}
+mod test_support;
+use test_support::data_dir;
 
 fn train(out: &Path, iterations: usize) -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_realreg"));
-    c.args([
-        "train",
-        "--points",
-        "32,24",
-        "--batch",
-        "2",
-        "--workers",
-        "2",
-    ])
-    .args(["--checkpoint-every", "1", "--log-every", "1"])
-    .args(["--val-pairs", "1", "--validate-every", "1000000"])
-    .arg("--iterations")
-    .arg(iterations.to_string())
-    .arg("--out")
-    .arg(out)
-    .arg("--data")
-    .arg(data_dir())
-    .stdout(Stdio::null())
-    .stderr(Stdio::piped());
+    let mut c = test_support::train_command(out, iterations);
+    c.args(["--points", "32,24", "--workers", "2"])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped());
     c
 }
 

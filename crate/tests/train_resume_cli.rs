@@ -3,30 +3,17 @@
 //! checkpoint is refused, naming the checkpoint's settings, and the run's files stay as
 //! they were.
 
-use std::path::{Path, PathBuf};
-use std::process::Command;
+use std::path::Path;
 
 use realreg::train::Checkpoint;
 
-fn data_dir() -> PathBuf {
-    std::env::var_os("REALREG_DATA")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/data"))
-}
+mod test_support;
 
-/// `realreg train` on a tiny input, one checkpoint per iteration, `extra` flags added.
+/// `realreg train` on a tiny input, one worker, `extra` flags added: exit code and stderr.
 fn train(out: &Path, iterations: usize, extra: &[&str]) -> (i32, String) {
-    let o = Command::new(env!("CARGO_BIN_EXE_realreg"))
-        .args(["train", "--batch", "2", "--workers", "1"])
-        .args(["--checkpoint-every", "1", "--log-every", "1"])
-        .args(["--val-pairs", "1", "--validate-every", "1000000"])
+    let o = test_support::train_command(out, iterations)
+        .args(["--workers", "1"])
         .args(extra)
-        .arg("--iterations")
-        .arg(iterations.to_string())
-        .arg("--out")
-        .arg(out)
-        .arg("--data")
-        .arg(data_dir())
         .output()
         .unwrap();
     (

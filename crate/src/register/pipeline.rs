@@ -1,8 +1,8 @@
 //! One registration in stages — [`super::prepare_for`] → [`coarse`] (a learned method's
-//! ends in [`verify`]) → [`refine`] → [`finish`]. [`super::register_with`] runs them in one go; the npm package's job runs them
-//! one at a time (progress between stages, an `AbortSignal` checked, and on WebGPU the
-//! network's readback awaited: [`coarse_from_prediction`] after
-//! [`crate::net::Bpnet::predict_async`]).
+//! ends in [`verify`]) → [`refine`] → [`finish`]. [`super::register_with`] runs them in one
+//! go; the npm package's job runs them one at a time (progress between stages, an
+//! `AbortSignal` checked, and on WebGPU the network's readback awaited:
+//! [`coarse_from_prediction`] after [`crate::net::Bpnet::predict_async`]).
 
 use glam::Vec3;
 

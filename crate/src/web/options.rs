@@ -204,22 +204,12 @@ impl RegisterOpts {
 
     /// The form of RANSAC (`lo` when absent).
     pub fn ransac(&self) -> WebResult<crate::register::RansacMode> {
-        match self.ransac.as_deref() {
-            None => Ok(Default::default()),
-            Some(name) => name
-                .parse()
-                .map_err(|e: crate::register::ParseMethodError| WebError::invalid(e.to_string())),
-        }
+        named_or_default(self.ransac.as_deref())
     }
 
     /// The hypothesis verification (`icp` when absent).
     pub fn verify(&self) -> WebResult<crate::register::Verify> {
-        match self.verify.as_deref() {
-            None => Ok(Default::default()),
-            Some(name) => name
-                .parse()
-                .map_err(|e: crate::register::ParseMethodError| WebError::invalid(e.to_string())),
-        }
+        named_or_default(self.verify.as_deref())
     }
 
     /// The refinement; `default` when the field is absent.
@@ -235,6 +225,17 @@ impl RegisterOpts {
                 }),
         }
     }
+}
+
+/// The value named `name` (its type's default when absent); an unknown name is invalid input.
+fn named_or_default<T>(name: Option<&str>) -> WebResult<T>
+where
+    T: std::str::FromStr<Err = crate::register::ParseMethodError> + Default,
+{
+    name.map_or(Ok(T::default()), |n| {
+        n.parse()
+            .map_err(|e: crate::register::ParseMethodError| WebError::invalid(e.to_string()))
+    })
 }
 
 /// Options of `Registrar.trainer` (the facade passes the mesh arrays separately).

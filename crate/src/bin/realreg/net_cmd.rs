@@ -354,7 +354,7 @@ impl RecipeArgs {
     }
 }
 
-#[derive(Args, Clone)]
+#[derive(Args)]
 pub struct TrainArgs {
     /// Output directory (log.jsonl, checkpoint/, weights.rrw); an existing checkpoint there
     /// is resumed.
@@ -398,32 +398,25 @@ pub struct TrainArgs {
 pub fn train(args: &TrainArgs) -> Result<bool, String> {
     args.recipe.set_threads();
     // A resumed run trains the network of its checkpoint: the input flags left out are its.
-    let (recipe, taken) = match checkpoint_network(&args.out)? {
-        Some((edges, input)) => {
-            let (recipe, taken) = args.recipe.with_network_of(edges, &input);
-            // Named only when the resume goes ahead (`run` refuses a contradicting flag).
-            let (net, _) = recipe.build()?;
-            let agrees = net.edge_features == edges && net.input == input;
-            (recipe, if agrees { taken } else { Vec::new() })
-        }
+    let checkpoint = checkpoint_network(&args.out)?;
+    let (recipe, taken) = match &checkpoint {
+        Some((edges, input)) => args.recipe.with_network_of(*edges, input),
         None => (args.recipe.clone(), Vec::new()),
     };
-    if !taken.is_empty() {
+    let (net, pair) = recipe.build()?;
+    // Named only when the resume goes ahead (`run` refuses a contradicting flag).
+    let agrees = checkpoint.is_some_and(|(e, i)| net.edge_features == e && net.input == i);
+    if agrees && !taken.is_empty() {
         eprintln!(
             "train: resuming {} with its checkpoint's {}",
             args.out.display(),
             taken.join(" ")
         );
     }
-    let args = &TrainArgs {
-        recipe,
-        ..args.clone()
-    };
-    let (net, pair) = args.recipe.build()?;
     let mut cfg = RunConfig::new(args.out.clone(), args.data.clone());
     cfg.net = net;
     cfg.pair = pair;
-    cfg.optim = args.recipe.optim(args.lr, args.weight_decay);
+    cfg.optim = recipe.optim(args.lr, args.weight_decay);
     cfg.iterations = args.iterations;
     cfg.validate_every = args.validate_every.max(1);
     cfg.val_pairs = args.val_pairs;
@@ -433,7 +426,7 @@ pub fn train(args: &TrainArgs) -> Result<bool, String> {
     cfg.time_limit_s = args.time_limit;
     cfg.seed = args.seed;
     cfg.init = args.init.clone();
-    cfg.device = realreg::net::device_named(&args.recipe.device)?;
+    cfg.device = realreg::net::device_named(&recipe.device)?;
     let mut bar = crate::progress::Progress::new("train", cfg.iterations);
     let total = cfg.iterations;
     let last = run(&cfg, &mut |line| {
