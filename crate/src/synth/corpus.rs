@@ -26,8 +26,9 @@
 //!         | "procedural:" family            one family (cuboid, cylinder, cone, torus,
 //!                                           superquadric, extrusion, revolution, union)
 //!         | "procedural:any"                one entry drawing a random family per draw
-//!         | "split:" name                   a list of <data_dir>/meshes/split.json
-//!                                           (train, test_industrial_cad, test_unseen_categories)
+//!         | "split:" name ( "/" folder )?   a list of <data_dir>/meshes/split.json
+//!                                           (train, test_industrial_cad, test_unseen_categories);
+//!                                           with a folder, its meshes under that folder
 //!         | "dir:" path                     every .off/.ply/.obj/.stl file under path
 //!         | "file:" path                    one mesh file
 //! ```
@@ -37,7 +38,8 @@
 //! 70% are training files (each file 0.7/1195). A trailing `:number` is always read as a
 //! weight; paths are used as given (relative ones against the current directory) and may
 //! not contain commas. Examples: `procedural`, `split:train`,
-//! `dir:/data/meshes`, `procedural:torus:2,procedural:union`, `procedural:0.3,split:train:0.7`.
+//! `dir:/data/meshes`, `procedural:torus:2,procedural:union`, `procedural:0.3,split:train:0.7`,
+//! `split:train/dexnet_kit:0.5,split:train/pybullet_random_urdfs:0.5`.
 //! The filesystem forms (`split:`, `dir:`, `file:`) are errors on wasm32.
 
 mod cache;

@@ -92,7 +92,7 @@ impl Log {
 
 /// A split name of `meshes/split.json`, or any corpus spec (`procedural`, `split:NAME`,
 /// `dir:PATH`, see [`Corpus::from_spec`]).
-fn corpus(cfg: &RunConfig, split: &str) -> Result<Corpus, TrainError> {
+pub(super) fn corpus(cfg: &RunConfig, split: &str) -> Result<Corpus, TrainError> {
     let c = if split == "procedural" || split.contains(':') {
         Corpus::from_spec(split, &cfg.data_dir)
     } else {
@@ -103,6 +103,44 @@ fn corpus(cfg: &RunConfig, split: &str) -> Result<Corpus, TrainError> {
         .skip_broken()
         .map_err(|e| TrainError::Config(e.to_string()))?;
     Ok(c)
+}
+
+/// Refuses a training corpus that holds a mesh of the validation split or of a `test_*` list
+/// of `split.json` (held-out meshes must stay out of training). Files are compared by their
+/// canonical paths; without a `split.json` in the data directory there is nothing to check.
+pub(super) fn refuse_held_out(train: &Corpus, cfg: &RunConfig) -> Result<(), TrainError> {
+    use crate::synth::corpus::MeshSource;
+    use std::collections::HashMap;
+    let canonical = |p: &Path| std::fs::canonicalize(p).unwrap_or_else(|_| p.to_owned());
+    let mut held_out = HashMap::new();
+    let lists = crate::synth::corpus::SPLITS
+        .iter()
+        .copied()
+        .filter(|s| s.starts_with("test"))
+        .chain([cfg.val_split.as_str()]);
+    for split in lists {
+        let Ok(c) = Corpus::from_split(&cfg.data_dir, split) else {
+            continue;
+        };
+        for (source, _) in c.entries() {
+            if let MeshSource::File(p) = source {
+                held_out.insert(canonical(p), split.to_owned());
+            }
+        }
+    }
+    for (source, _) in train.entries() {
+        if let MeshSource::File(p) = source
+            && let Some(split) = held_out.get(&canonical(p))
+        {
+            return Err(TrainError::Config(format!(
+                "the training corpus {:?} holds {}, a mesh of the held-out split {split:?}; \
+                 held-out meshes must stay out of training",
+                cfg.train_split,
+                p.display()
+            )));
+        }
+    }
+    Ok(())
 }
 
 /// Held-out pairs of unseen meshes (fixed seed: the same set across resumes), always in the
@@ -144,6 +182,9 @@ fn network_flags(edges: crate::net::EdgeFeatures, input: &crate::net::InputConfi
 /// Trains until `cfg.iterations` (resuming from `out/checkpoint` when present). `progress`
 /// gets every log line. Returns the last validation.
 pub fn run(cfg: &RunConfig, progress: &mut dyn FnMut(&Value)) -> Result<Option<Value>, TrainError> {
+    // Checked before anything is written: a refused corpus leaves `out` as it was.
+    let train_corpus = corpus(cfg, &cfg.train_split)?;
+    refuse_held_out(&train_corpus, cfg)?;
     std::fs::create_dir_all(&cfg.out)
         .map_err(|e| TrainError::Config(format!("cannot create {}: {e}", cfg.out.display())))?;
     let ckpt_dir = cfg.out.join("checkpoint");
@@ -217,7 +258,7 @@ pub fn run(cfg: &RunConfig, progress: &mut dyn FnMut(&Value)) -> Result<Option<V
         seed: cfg.seed,
         ..cfg.pair
     };
-    let data = PairGenerator::new(corpus(cfg, &cfg.train_split)?, pair)?;
+    let data = PairGenerator::new(train_corpus, pair)?;
     let val = validation_pairs(cfg)?;
     // Pairs are made on a second thread while the step runs (the step barely uses a second
     // core at these sizes); each batch is a function of (seed, iteration) only, so a resumed

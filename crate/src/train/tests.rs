@@ -452,6 +452,40 @@ fn resuming_with_other_network_settings_names_the_checkpoints_flags_and_keeps_th
 }
 
 #[test]
+fn a_training_corpus_with_a_held_out_mesh_is_refused_before_anything_is_written() {
+    let root = std::env::temp_dir().join(format!("realreg-held-out-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&root);
+    std::fs::create_dir_all(root.join("meshes/kit")).unwrap();
+    let tetra = "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 3 2\nf 1 2 4\nf 1 4 3\nf 2 3 4\n";
+    for name in ["a.obj", "b.obj"] {
+        std::fs::write(root.join("meshes/kit").join(name), tetra).unwrap();
+    }
+    std::fs::write(
+        root.join("meshes/split.json"),
+        r#"{"train": ["kit/a.obj"], "test_unseen_categories": ["kit/b.obj"]}"#,
+    )
+    .unwrap();
+    let out = root.join("run");
+    let mut cfg = tiny_run(&out, 2, crate::net::EdgeFeatures::Invariant);
+    cfg.data_dir = root.clone();
+    // The held-out file named through another path (`..`) is still found.
+    let other = root.join("meshes/kit/../kit/b.obj");
+    cfg.train_split = format!("split:train,file:{}", other.display());
+    let err = run::run(&cfg, &mut |_| {}).unwrap_err().to_string();
+    assert!(
+        err.contains("held-out split \"test_unseen_categories\"") && err.contains("b.obj"),
+        "{err}"
+    );
+    assert!(!out.exists(), "a refused run wrote {}", out.display());
+    // The split's own training folder passes the check.
+    cfg.train_split = "split:train/kit".into();
+    let train = run::corpus(&cfg, &cfg.train_split).unwrap();
+    assert_eq!(train.len(), 1);
+    run::refuse_held_out(&train, &cfg).unwrap();
+    let _ = std::fs::remove_dir_all(&root);
+}
+
+#[test]
 fn snapshots_keep_the_weights_of_every_nth_iteration_and_average() {
     let out = std::env::temp_dir().join(format!("realreg-snapshots-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&out);

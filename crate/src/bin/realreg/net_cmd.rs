@@ -387,6 +387,11 @@ pub struct TrainArgs {
     /// Shared data directory (meshes/split.json).
     #[arg(long, default_value = "../shared/data")]
     data: PathBuf,
+    /// The training meshes: a split of meshes/split.json, or a corpus spec, e.g.
+    /// `split:train/dexnet_kit:0.5,procedural:0.5` (see `realreg synth --help`). The LM-O
+    /// objects and the test_* meshes must stay out.
+    #[arg(long, default_value = "train")]
+    corpus: String,
     #[arg(long, default_value_t = 0)]
     seed: u64,
     /// Start a new run from these weights (fresh optimiser) instead of fresh weights, e.g. to
@@ -426,6 +431,7 @@ pub fn train(args: &TrainArgs) -> Result<bool, String> {
     cfg.time_limit_s = args.time_limit;
     cfg.seed = args.seed;
     cfg.init = args.init.clone();
+    cfg.train_split = args.corpus.clone();
     cfg.device = realreg::net::device_named(&recipe.device)?;
     let mut bar = crate::progress::Progress::new("train", cfg.iterations);
     let total = cfg.iterations;

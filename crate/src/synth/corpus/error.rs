@@ -69,6 +69,18 @@ pub enum CorpusError {
         /// The lists it has.
         available: Vec<String>,
     },
+    /// A split folder (`split:train/FOLDER`) that holds none of the split's meshes.
+    #[error("{path}: split {split:?} has no meshes under {folder}/; its folders: {}", available.join(", "))]
+    NoSuchFolder {
+        /// The split file.
+        path: String,
+        /// The split.
+        split: String,
+        /// The folder asked for.
+        folder: String,
+        /// The top-level folders the split has.
+        available: Vec<String>,
+    },
     /// A directory without mesh files.
     #[error("{dir}: no mesh files with extension {}", extensions.join(", "))]
     NoMeshes {

@@ -7,7 +7,7 @@ use super::{Corpus, CorpusError, MeshSource};
 use crate::synth::shapes::ShapeFamily;
 
 /// The accepted spec forms, for error messages.
-pub const SPEC_FORMS: &str = "procedural, procedural:<family>, procedural:any, split:<train|test_industrial_cad|test_unseen_categories>, dir:<path>, file:<path>, each optionally followed by :<weight> and joined by commas";
+pub const SPEC_FORMS: &str = "procedural, procedural:<family>, procedural:any, split:<train|test_industrial_cad|test_unseen_categories>[/<folder>], dir:<path>, file:<path>, each optionally followed by :<weight> and joined by commas";
 
 impl Corpus {
     /// A spec that rebuilds this corpus (every entry as its own term with its weight);

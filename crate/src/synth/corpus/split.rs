@@ -9,7 +9,8 @@ pub const SPLITS: [&str; 3] = ["train", "test_industrial_cad", "test_unseen_cate
 
 impl Corpus {
     /// The meshes of one list of `split.json` (`"train"`, `"test_industrial_cad"` or
-    /// `"test_unseen_categories"`, see [`SPLITS`]), with equal weights. `data_dir` is the
+    /// `"test_unseen_categories"`, see [`SPLITS`]), with equal weights; `"train/dexnet_kit"`
+    /// keeps only the list's meshes under that top-level folder. `data_dir` is the
     /// shared data directory (`<data_dir>/meshes/split.json`) or the `meshes` directory
     /// itself; listed paths are relative to the directory of `split.json`. Files are not
     /// read here: [`Corpus::validate`] checks them.
@@ -32,7 +33,8 @@ impl Corpus {
     }
 
     /// [`Corpus::from_split`] from the text of a split file: `{"<split>": ["rel/path", …],
-    /// …}` (non-list members such as `"note"` are ignored). Paths are joined to `root`;
+    /// …}` (non-list members such as `"note"` are ignored). `split` may name a folder after a
+    /// slash (`"train/dexnet_kit"`): the list's paths under it. Paths are joined to `root`;
     /// `name` is used in errors. Available on every target.
     pub fn from_split_json(
         json: &str,
@@ -49,6 +51,10 @@ impl Corpus {
         let object = value
             .as_object()
             .ok_or_else(|| malformed("expected a JSON object".to_owned()))?;
+        let (split, folder) = match split.split_once('/') {
+            Some((s, f)) => (s, Some(f.trim_end_matches('/'))),
+            None => (split, None),
+        };
         let Some(list) = object.get(split).and_then(|v| v.as_array()) else {
             let available = object
                 .iter()
@@ -66,13 +72,37 @@ impl Corpus {
             let rel = item.as_str().ok_or_else(|| {
                 malformed(format!("{split}[{i}] is {item}, expected a path string"))
             })?;
-            entries.push((MeshSource::File(root.join(rel)), 1.0));
+            if folder.is_none_or(|f| top_folder(rel) == Some(f)) {
+                entries.push((MeshSource::File(root.join(rel)), 1.0));
+            }
+        }
+        if let Some(folder) = folder
+            && entries.is_empty()
+        {
+            let mut available: Vec<&str> = list
+                .iter()
+                .filter_map(|v| v.as_str().and_then(top_folder))
+                .collect();
+            available.sort_unstable();
+            available.dedup();
+            return Err(CorpusError::NoSuchFolder {
+                path: name.to_owned(),
+                split: split.to_owned(),
+                folder: folder.to_owned(),
+                available: available.into_iter().map(str::to_owned).collect(),
+            });
         }
         Self::new(entries).map_err(|e| match e {
             CorpusError::Empty => malformed(format!("split {split:?} is empty")),
             other => other,
         })
     }
+}
+
+/// The first component of a split's relative path (`"dexnet_kit"` of `"dexnet_kit/a.obj"`);
+/// `None` for a bare file name.
+fn top_folder(rel: &str) -> Option<&str> {
+    rel.split_once('/').map(|(head, _)| head)
 }
 
 #[cfg(test)]
@@ -106,6 +136,12 @@ mod tests {
             assert!(!d.mesh.triangles.is_empty(), "{}", d.name);
             assert!(d.name.contains("meshes"), "{}", d.name);
         }
+        // One folder of a split, through a spec too.
+        let kit = Corpus::from_spec("split:train/dexnet_kit", &data).unwrap();
+        assert!(kit.len() > 100 && kit.len() < train.len(), "{}", kit.len());
+        assert!(kit.entries().iter().all(
+            |(s, _)| matches!(s, MeshSource::File(p) if p.parent().is_some_and(|d| d.ends_with("dexnet_kit")))
+        ));
         // The meshes directory itself works too.
         let cad = Corpus::from_split(&data.join("meshes"), "test_industrial_cad").unwrap();
         assert!(cad.len() > 50, "{}", cad.len());
@@ -171,5 +207,29 @@ mod tests {
         }
         let e = Corpus::from_split_json(r#"{"a": [], "note": "n"}"#, root, "b", "s").unwrap_err();
         assert_eq!(e.to_string(), "s has no split \"b\"; it has: a");
+    }
+
+    #[test]
+    fn a_split_folder_keeps_the_meshes_under_it() {
+        let root = Path::new("/r");
+        let json = r#"{"a": ["k/x.obj", "k/y.ply", "kk/z.obj", "w.obj", "m/k/v.obj"]}"#;
+        let files = |split: &str| -> Vec<MeshSource> {
+            let c = Corpus::from_split_json(json, root, split, "s").unwrap();
+            c.entries().iter().map(|e| e.0.clone()).collect()
+        };
+        let k = vec![
+            MeshSource::File("/r/k/x.obj".into()),
+            MeshSource::File("/r/k/y.ply".into()),
+        ];
+        assert_eq!(files("a/k"), k);
+        assert_eq!(files("a/k/"), k);
+        assert_eq!(files("a").len(), 5);
+        let e = Corpus::from_split_json(json, root, "a/q", "s").unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "s: split \"a\" has no meshes under q/; its folders: k, kk, m"
+        );
+        let e = Corpus::from_split_json(json, root, "b/k", "s").unwrap_err();
+        assert!(matches!(e, CorpusError::UnknownSplit { .. }), "{e:?}");
     }
 }
