@@ -168,8 +168,10 @@ export interface RegistrationResult extends PoseResult {
   /**
    * Milliseconds by stage; `total` = prepare + method + refine. `fpfh`: the FPFH features of
    * the methods that use them (RANSAC, FGR, TEASER++), part of `method`; absent otherwise.
+   * `verify`: a learned method's hypothesis verification (the `verify` stage), part of
+   * `method`; absent under `verify: "first"` and for the classical methods.
    */
-  timingsMs: { prepare: number; method: number; refine: number; total: number; fpfh?: number };
+  timingsMs: { prepare: number; method: number; refine: number; total: number; fpfh?: number; verify?: number };
 }
 
 /** Where weights come from: bytes, a URL (fetched; in node also a file path or file URL),

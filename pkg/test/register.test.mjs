@@ -132,9 +132,12 @@ test("BPNet returns a valid pose on the LM-O object", async () => {
     }
     assert.ok(near >= 0.8 * (r.matches.length / 6), `${near} of ${r.matches.length / 6} matches near their target`);
   }
-  assert.deepEqual(events.map((e) => e.stage), ["prepare", "network", "refine", "done"]);
-  assert.deepEqual(events.map((e) => e.step), [0, 1, 2, 3]);
-  assert.ok(events.every((e) => e.steps === 3));
+  assert.deepEqual(events.map((e) => e.stage), ["prepare", "network", "verify", "refine", "done"]);
+  assert.deepEqual(events.map((e) => e.step), [0, 1, 2, 3, 4]);
+  assert.ok(events.every((e) => e.steps === 4));
+  // Verification's time is its own entry and part of the method's.
+  const t = r.timingsMs;
+  assert.ok(t.verify >= 0 && t.verify <= t.method, `verify ${t.verify} ms of method ${t.method} ms`);
   // The pose puts the model in front of the camera, near the observation.
   assert.ok(r.translation[2] > 500 && r.translation[2] < 1500, `t = ${r.translation}`);
   if (trained) {
@@ -188,6 +191,26 @@ test("progress events arrive in order; abort stops with an AbortError", async ()
   );
   assert.equal(e1.name, "AbortError");
   assert.deepEqual(seen, ["prepare", "network"]);
+  // Aborted as verification starts: no stage after it runs.
+  const c3 = new AbortController();
+  const seen3 = [];
+  await expectCode(
+    reg.register(o.mesh, o.points, {
+      method: "bpnet",
+      signal: c3.signal,
+      onProgress: (e) => {
+        seen3.push(e.stage);
+        if (e.stage === "verify") c3.abort();
+      },
+    }),
+    "ABORTED",
+  );
+  assert.deepEqual(seen3, ["prepare", "network", "verify"]);
+  // Without verification there is no verify stage, and without refinement no refine stage.
+  const plain = [];
+  const r4 = await reg.register(o.mesh, o.points, { method: "bpnet", verify: "first", refine: "none", onProgress: (e) => plain.push(e.stage) });
+  assert.deepEqual(plain, ["prepare", "network", "done"]);
+  assert.equal(r4.timingsMs.verify, undefined);
   // Aborted from a timer while the stages run (the signal is checked between them).
   const c2 = new AbortController();
   const p = reg.register(o.mesh, o.points, { method: "bpnet", signal: c2.signal });

@@ -47,7 +47,7 @@ test("meshes loaded in the worker stay there; BPNet progress arrives in order", 
   try {
     const r = await w.register(mesh, o.points.slice(), { method: "bpnet", onProgress: (e) => events.push(e) });
     assert.ok(isRigid(r.cameraFromModel));
-    assert.deepEqual(events.map((e) => `${e.step}:${e.stage}`), ["0:prepare", "1:network", "2:refine", "3:done"]);
+    assert.deepEqual(events.map((e) => `${e.step}:${e.stage}`), ["0:prepare", "1:network", "2:verify", "3:refine", "4:done"]);
   } catch (e) {
     assert.equal(e.code, "REGISTRATION_FAILED", e.message); // random stand-in weights
   }

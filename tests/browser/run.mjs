@@ -59,7 +59,7 @@ const checks = [
   [result.workerBackend === "webgpu" && result.maxDiffWorker <= 1e-3, `in realreg/worker on ${result.workerBackend}: max diff ${result.maxDiffWorker}`],
   // A 5 ms timer on the page: at least a quarter of its ticks while the worker computes.
   [result.workerTicks >= result.workerForwardMs / 20, `the page kept running during the worker's WebGPU forward (${result.workerTicks} ticks in ${Math.round(result.workerForwardMs)} ms)`],
-  [result.registerStages.join() === "prepare,network,refine,done", `register stages ${result.registerStages}`],
+  [result.registerStages.join() === "prepare,network,verify,refine,done", `register stages ${result.registerStages}`],
   [!result.registerGpu || result.registerGpu === result.registerCpu, `register on WebGPU: ${result.registerGpu ?? "a pose"}`],
   [
     (() => {

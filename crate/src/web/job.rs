@@ -7,8 +7,9 @@
 //! - `bpnet`, `dcp` (the learned methods; `dcp` runs softmax-matcher weights and refuses
 //!   BPNet's): `prepare` ([`crate::register::prepare_for`]: the method clouds and the network's
 //!   pair), `network` (forward, selection, Kabsch — asynchronous readback on WebGPU — then
-//!   [`crate::register::pipeline::coarse_from_prediction`] and
-//!   [`crate::register::pipeline::verify`]), and `refine` when asked.
+//!   [`crate::register::pipeline::coarse_from_prediction`]), `verify`
+//!   ([`crate::register::pipeline::verify`]: the hypothesis the scene supports best; left out
+//!   under `verify: "first"`), and `refine` when asked.
 
 use std::rc::Rc;
 
@@ -28,6 +29,7 @@ pub enum Stage {
     Register,
     Prepare,
     Network,
+    Verify,
     Refine,
 }
 
@@ -37,6 +39,7 @@ impl Stage {
             Stage::Register => "register",
             Stage::Prepare => "prepare",
             Stage::Network => "network",
+            Stage::Verify => "verify",
             Stage::Refine => "refine",
         }
     }
@@ -45,7 +48,10 @@ impl Stage {
 #[derive(Default)]
 struct Timings {
     prepare: f64,
+    /// The coarse stages: `network` and `verify`.
     method: f64,
+    /// The `verify` stage alone (part of `method`), when it ran.
+    verify: Option<f64>,
     refine: f64,
 }
 
@@ -81,6 +87,9 @@ impl Job {
                 #[cfg(feature = "net")]
                 engine.require_net()?;
                 let mut s = vec![Stage::Prepare, Stage::Network];
+                if opts.verify != crate::register::Verify::First {
+                    s.push(Stage::Verify);
+                }
                 if opts.refine.is_some() {
                     s.push(Stage::Refine);
                 }
@@ -159,6 +168,7 @@ impl Job {
                 #[cfg(feature = "net")]
                 self.run_network_cpu()?;
             }
+            Stage::Verify => self.run_verify()?,
             Stage::Refine => self.run_refine()?,
         }
         self.account(stage, now_ms() - t0);
@@ -203,6 +213,10 @@ impl Job {
         match stage {
             Stage::Prepare => self.timings.prepare += ms,
             Stage::Network => self.timings.method += ms,
+            Stage::Verify => {
+                self.timings.method += ms;
+                *self.timings.verify.get_or_insert(0.0) += ms;
+            }
             Stage::Refine => self.timings.refine += ms,
             Stage::Register => {}
         }
@@ -271,8 +285,7 @@ impl Job {
     }
 
     /// Draw `d`'s prediction: the coarse result (draw 0, [`Job::finish_network`]), then
-    /// further hypotheses ([`pipeline::add_draw`]); after the last draw, the hypothesis
-    /// [`pipeline::verify`] keeps.
+    /// further hypotheses ([`pipeline::add_draw`]).
     #[cfg(feature = "net")]
     fn take_prediction(&mut self, d: usize, p: &crate::net::Prediction) -> WebResult<()> {
         match d.checked_sub(1) {
@@ -284,11 +297,6 @@ impl Job {
                 pipeline::add_draw(coarse, pair, p);
             }
         }
-        if d + 1 == self.draws() {
-            let prepared = self.prepared.as_ref().ok_or_else(order)?;
-            let coarse = self.coarse.as_mut().ok_or_else(order)?;
-            pipeline::verify(prepared, &self.opts, coarse).map_err(register_error)?;
-        }
         Ok(())
     }
 
@@ -299,6 +307,13 @@ impl Job {
             .map_err(register_error)?;
         self.coarse = Some(coarse);
         Ok(())
+    }
+
+    /// The hypothesis of every draw's that [`pipeline::verify`] keeps becomes the coarse pose.
+    fn run_verify(&mut self) -> WebResult<()> {
+        let p = self.prepared.as_ref().ok_or_else(order)?;
+        let coarse = self.coarse.as_mut().ok_or_else(order)?;
+        pipeline::verify(p, &self.opts, coarse).map_err(register_error)
     }
 
     fn run_refine(&mut self) -> WebResult<()> {
@@ -335,6 +350,9 @@ impl Job {
             .set("total", t.prepare + t.method + t.refine);
         if let Some(fpfh) = r.fpfh_ms {
             timings = timings.set("fpfh", fpfh); // part of `method`
+        }
+        if let Some(verify) = t.verify {
+            timings = timings.set("verify", verify); // part of `method`
         }
         let timings = timings.done();
         let mut o = result_object(r.best())
