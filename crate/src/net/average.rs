@@ -39,7 +39,9 @@ impl ModuleVisitor for Collect {
     }
 }
 
-fn tensors(net: &Bpnet) -> Result<Vec<(Vec<f32>, Vec<usize>)>, AverageError> {
+/// Every float tensor of `net` (parameters and running statistics, in module order): its
+/// values and shape.
+pub(crate) fn tensors(net: &Bpnet) -> Result<Vec<(Vec<f32>, Vec<usize>)>, AverageError> {
     let mut c = Collect(Vec::new(), None);
     net.visit(&mut c);
     match c.1 {

@@ -43,9 +43,7 @@ fn twins() -> (Trainer, Trainer) {
 
 /// Every float parameter value (running statistics included), in module order.
 fn params(t: &Trainer) -> Vec<f32> {
-    let mut v = Collect(Vec::new());
-    t.inference_net().visit(&mut v);
-    v.0
+    params_of(&t.inference_net())
 }
 
 #[test]
@@ -393,7 +391,7 @@ fn twenty_iterations_stopped_and_resumed_for_twenty_equal_forty_straight() {
         let wb = std::fs::read(b.join("weights.rrw")).unwrap();
         let (na, _) = weights::from_bytes(&wa, None, &cpu()).unwrap();
         let (nb, _) = weights::from_bytes(&wb, None, &cpu()).unwrap();
-        let (pa, pb) = (Collect::of(&na), Collect::of(&nb));
+        let (pa, pb) = (params_of(&na), params_of(&nb));
         assert!(
             max_abs_diff(&pa, &pb) <= 1e-5,
             "final weights differ by {}",
@@ -403,20 +401,10 @@ fn twenty_iterations_stopped_and_resumed_for_twenty_equal_forty_straight() {
     }
 }
 
-struct Collect(Vec<f32>);
-
-impl Collect {
-    fn of(net: &crate::net::Bpnet) -> Vec<f32> {
-        let mut v = Collect(Vec::new());
-        net.visit(&mut v);
-        v.0
-    }
-}
-impl burn::module::ModuleVisitor for Collect {
-    fn visit_float<const D: usize>(&mut self, param: &burn::module::Param<Tensor<D>>) {
-        self.0
-            .extend(param.val().into_data().try_to_vec::<f32>().unwrap());
-    }
+/// Every float value of `net`, in module order.
+fn params_of(net: &crate::net::Bpnet) -> Vec<f32> {
+    let tensors = crate::net::average::tensors(net).unwrap();
+    tensors.into_iter().flat_map(|(values, _)| values).collect()
 }
 
 #[test]
@@ -506,10 +494,10 @@ fn snapshots_keep_the_weights_of_every_nth_iteration_and_average() {
         weights::from_bytes(&bytes, None, &cpu()).unwrap().0
     };
     let (a, b) = (load(&names[0]), load(&names[1]));
-    let (pa, pb) = (Collect::of(&a), Collect::of(&b));
+    let (pa, pb) = (params_of(&a), params_of(&b));
     assert!(max_abs_diff(&pa, &pb) > 0.0, "training moved no weight");
     let mean = crate::net::average::average(&[a, b]).unwrap();
     let mid: Vec<f32> = pa.iter().zip(&pb).map(|(x, y)| 0.5 * (x + y)).collect();
-    assert!(max_abs_diff(&Collect::of(&mean), &mid) < 1e-6);
+    assert!(max_abs_diff(&params_of(&mean), &mid) < 1e-6);
     let _ = std::fs::remove_dir_all(&out);
 }
