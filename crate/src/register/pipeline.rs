@@ -32,6 +32,10 @@ pub struct Coarse {
     pub matches: Vec<(Vec3, Vec3)>,
     /// The FPFH-based methods' feature time in ms (part of the stage's; 0 without a clock).
     pub fpfh_ms: Option<f64>,
+    /// [`super::refine_icp`] of [`Coarse::result`]'s pose, when [`verify`] computed it
+    /// ([`super::Verify::Icp`]): the [`super::Refine::Icp`] refinement, which [`refine`]
+    /// reuses rather than computing it again.
+    pub verified: Option<RegistrationResult>,
 }
 
 /// The matches a hypothesis of [`Coarse`] came from, and their count.
@@ -51,6 +55,7 @@ impl Coarse {
             correspondences: None,
             matches: Vec::new(),
             fpfh_ms,
+            verified: None,
         }
     }
 }
@@ -158,6 +163,7 @@ pub fn coarse_from_prediction(
         correspondences: Some(prediction.correspondences),
         matches: original_matches(pair, &prediction.matches),
         fpfh_ms: None,
+        verified: None,
     })
 }
 
@@ -221,6 +227,8 @@ pub fn add_draw(
 /// becomes the coarse result, with its matches and their count, and the first pose (with
 /// its own) takes its place among the alternatives: the set the `icp-flips` refinement
 /// starts from is unchanged (its order is not, so equal view scores may resolve otherwise).
+/// Under [`super::Verify::Icp`] the kept hypothesis's ICP refinement is kept too
+/// ([`Coarse::verified`]).
 pub fn verify(
     p: &Prepared,
     opts: &RegisterOptions,
@@ -229,7 +237,8 @@ pub fn verify(
     let mut poses = Vec::with_capacity(1 + coarse.alternatives.len());
     poses.push(coarse.result.target_from_source);
     poses.extend_from_slice(&coarse.alternatives);
-    let k = super::verified_hypothesis(p, &poses, opts.verify, opts.viewpoint)?;
+    let (k, refined) = super::refine::verify_hypotheses(p, &poses, opts.verify, opts.viewpoint)?;
+    coarse.verified = refined;
     if let (Some(i), Some(&chosen)) = (k.checked_sub(1), poses.get(k)) {
         if let Some(slot) = coarse.alternatives.get_mut(i) {
             *slot = coarse.result.target_from_source;
@@ -245,12 +254,16 @@ pub fn verify(
 }
 
 /// The refinement stage: [`super::refine`] from the coarse pose and its hypotheses when
-/// `opts.refine` asks for one.
+/// `opts.refine` asks for one ([`super::Refine::Icp`]: [`Coarse::verified`] when verification
+/// computed it, the same refinement).
 pub fn refine(
     p: &Prepared,
     opts: &RegisterOptions,
     coarse: &Coarse,
 ) -> Result<Option<RegistrationResult>, RegisterError> {
+    if let (Some(super::Refine::Icp), Some(r)) = (opts.refine, &coarse.verified) {
+        return Ok(Some(r.clone()));
+    }
     opts.refine
         .map(|how| {
             super::refine(

@@ -115,9 +115,9 @@ fn refine_icp_with_index(
 }
 
 /// [`refine_icp`] from each of `starts`, the best by [`crate::registration::view_score`] at
-/// one voxel (the k-d trees built once for all starts); [`RegisterError::Empty`] with
-/// `what` / `when` when there is no start. Serves [`Refine::IcpFlips`] and
-/// [`Method::IcpMultistart`].
+/// one voxel (the k-d trees built once for all starts, the first of equals; a score that is
+/// not a number counts as the lowest); [`RegisterError::Empty`] with `what` / `when` when
+/// there is no start. Serves [`Refine::IcpFlips`] and [`Method::IcpMultistart`].
 pub(crate) fn best_refinement(
     p: &Prepared,
     starts: impl IntoIterator<Item = RigidTransform>,
@@ -126,15 +126,46 @@ pub(crate) fn best_refinement(
     when: &'static str,
 ) -> Result<RegistrationResult, RegisterError> {
     let indices = PairIndex::build(p)?;
-    let mut best: Option<(f32, RegistrationResult)> = None;
-    for start in starts {
-        let r = refine_icp_with_index(p, &indices.target, &start, viewpoint)?;
-        let s = indices.view_score(p, &r.target_from_source, viewpoint);
-        if best.as_ref().is_none_or(|(b, _)| s > *b) {
-            best = Some((s, r));
+    let refined = starts
+        .into_iter()
+        .map(|start| refine_icp_with_index(p, &indices.target, &start, viewpoint).map(Some));
+    best_scored(p, &indices, refined, viewpoint)?
+        .map(|b| b.result)
+        .ok_or(RegisterError::Empty { what, when })
+}
+
+/// One refinement and where it stands: its index among the starts and its view score.
+struct Scored {
+    index: usize,
+    score: f32,
+    result: RegistrationResult,
+}
+
+/// The best of `refined` by [`crate::registration::view_score`] at one voxel, the first of
+/// equals; a score that is not a number counts as the lowest. `None` items are passed over
+/// (they keep their index); the first error is returned.
+fn best_scored(
+    p: &Prepared,
+    indices: &PairIndex,
+    refined: impl IntoIterator<Item = Result<Option<RegistrationResult>, RegisterError>>,
+    viewpoint: crate::camera::Viewpoint,
+) -> Result<Option<Scored>, RegisterError> {
+    let mut best: Option<Scored> = None;
+    for (index, r) in refined.into_iter().enumerate() {
+        let Some(result) = r? else {
+            continue;
+        };
+        let s = indices.view_score(p, &result.target_from_source, viewpoint);
+        let score = if s.is_nan() { f32::NEG_INFINITY } else { s };
+        if best.as_ref().is_none_or(|b| score > b.score) {
+            best = Some(Scored {
+                index,
+                score,
+                result,
+            });
         }
     }
-    best.map(|b| b.1).ok_or(RegisterError::Empty { what, when })
+    Ok(best)
 }
 
 /// The index in `poses` of the hypothesis `how` keeps ([`Verify`]): 0 for [`Verify::First`];
@@ -148,28 +179,42 @@ pub fn verified_hypothesis(
     how: Verify,
     viewpoint: crate::camera::Viewpoint,
 ) -> Result<usize, RegisterError> {
+    Ok(verify_hypotheses(p, poses, how, viewpoint)?.0)
+}
+
+/// [`verified_hypothesis`], with the kept hypothesis's [`refine_icp`] when [`Verify::Icp`]
+/// computed it (for [`super::pipeline::refine`] to reuse).
+pub(crate) fn verify_hypotheses(
+    p: &Prepared,
+    poses: &[RigidTransform],
+    how: Verify,
+    viewpoint: crate::camera::Viewpoint,
+) -> Result<(usize, Option<RegistrationResult>), RegisterError> {
     if how == Verify::First || poses.len() < 2 {
-        return Ok(0);
+        return Ok((0, None));
     }
     // Clouds the trees cannot take leave the first hypothesis, as the method gave it.
     let Ok(indices) = PairIndex::build(p) else {
-        return Ok(0);
+        return Ok((0, None));
     };
-    let mut best: Option<(f32, usize)> = None;
-    for (k, pose) in poses.iter().enumerate() {
-        let scored = match how {
-            Verify::View => *pose,
-            _ => match refine_icp_with_index(p, &indices.target, pose, viewpoint) {
-                Ok(r) => r.target_from_source,
-                Err(_) => continue,
-            },
-        };
-        let s = indices.view_score(p, &scored, viewpoint);
-        if s.is_finite() && best.is_none_or(|(b, _)| s > b) {
-            best = Some((s, k));
+    if how == Verify::View {
+        let mut best: Option<(f32, usize)> = None;
+        for (k, pose) in poses.iter().enumerate() {
+            let s = indices.view_score(p, pose, viewpoint);
+            if s.is_finite() && best.is_none_or(|(b, _)| s > b) {
+                best = Some((s, k));
+            }
         }
+        return Ok((best.map_or(0, |b| b.1), None));
     }
-    Ok(best.map_or(0, |b| b.1))
+    // A hypothesis whose ICP fails is passed over (as `None`, keeping the indices).
+    let refined = poses
+        .iter()
+        .map(|pose| Ok(refine_icp_with_index(p, &indices.target, pose, viewpoint).ok()));
+    match best_scored(p, &indices, refined, viewpoint)? {
+        Some(b) if b.score.is_finite() => Ok((b.index, Some(b.result))),
+        _ => Ok((0, None)),
+    }
 }
 
 /// [`Refine::IcpFlips`]: [`refine_icp`] from `start` and from `start` turned 180° about each

@@ -317,6 +317,7 @@ fn verification_keeps_the_hypothesis_icp_takes_to_the_best_view_and_keeps_the_ot
         correspondences: Some(10),
         matches: matches(1),
         fpfh_ms: None,
+        verified: None,
     };
     let verified = |verify| {
         let mut k = coarse.clone();
@@ -338,4 +339,28 @@ fn verification_keeps_the_hypothesis_icp_takes_to_the_best_view_and_keeps_the_ot
     assert_eq!(k.alternative_support, vec![support(2), support(1)]);
     // The coarse pose is the hypothesis itself, with its inlier statistics recomputed.
     assert!(k.result.fitness > 0.0);
+    // Verification keeps the kept hypothesis's ICP, which is what `--refine icp` computes
+    // from it: the refinement reuses it (and equals a fresh one); `view` keeps none.
+    let fresh = crate::register::refine_icp(&p, &near, Viewpoint::Origin).unwrap();
+    assert_eq!(k.verified.as_ref(), Some(&fresh));
+    assert_eq!(verified(Verify::View).verified, None);
+    let refine = |coarse: &Coarse, how| {
+        let opts = RegisterOptions {
+            refine: Some(how),
+            ..Default::default()
+        };
+        pipeline::refine(&p, &opts, coarse).unwrap().unwrap()
+    };
+    let without = Coarse {
+        verified: None,
+        ..k.clone()
+    };
+    use crate::register::Refine;
+    assert_eq!(refine(&k, Refine::Icp), refine(&without, Refine::Icp));
+    assert_eq!(refine(&k, Refine::Icp), fresh);
+    // icp-flips starts from every hypothesis and flip, as before.
+    assert_eq!(
+        refine(&k, Refine::IcpFlips),
+        refine(&without, Refine::IcpFlips)
+    );
 }
