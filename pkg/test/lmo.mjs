@@ -108,3 +108,17 @@ export async function expectCode(promiseOrFn, code, re) {
   if (re && !re.test(err.message)) throw new Error(`message ${JSON.stringify(err.message)} does not match ${re}`);
   return err;
 }
+
+/** Runs `run({ signal, onProgress })` and aborts it (with `reason`) when progress reports
+ * `stage`; expects an ABORTED error (its message matching `re`, when given) and returns it
+ * with the stages progress reported. */
+export async function abortAtStage(run, stage, reason, re) {
+  const c = new AbortController();
+  const seen = [];
+  const onProgress = (e) => {
+    seen.push(e.stage);
+    if (e.stage === stage) c.abort(reason);
+  };
+  const error = await expectCode(run({ signal: c.signal, onProgress }), "ABORTED", re);
+  return { error, seen };
+}

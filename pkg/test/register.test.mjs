@@ -6,7 +6,7 @@
 import { test } from "node:test";
 import assert from "node:assert/strict";
 import { Registrar, ERROR_CODES } from "realreg";
-import { lmoObject, perturbed, add, isRigid, expectCode, mul } from "./lmo.mjs";
+import { lmoObject, perturbed, add, isRigid, expectCode, mul, abortAtStage } from "./lmo.mjs";
 
 const o = lmoObject(5);
 const reg = await Registrar.create();
@@ -175,37 +175,13 @@ test("progress events arrive in order; abort stops with an AbortError", async ()
   const e0 = await expectCode(reg.register(o.mesh, o.points, { method: "icp", signal: c0.signal }), "ABORTED");
   assert.equal(e0.name, "AbortError");
   // Aborted between BPNet's stages: no stage after the abort runs.
-  const c1 = new AbortController();
-  const seen = [];
-  const e1 = await expectCode(
-    reg.register(o.mesh, o.points, {
-      method: "bpnet",
-      signal: c1.signal,
-      onProgress: (e) => {
-        seen.push(e.stage);
-        if (e.stage === "network") c1.abort(new Error("user cancelled"));
-      },
-    }),
-    "ABORTED",
-    /user cancelled/,
-  );
-  assert.equal(e1.name, "AbortError");
-  assert.deepEqual(seen, ["prepare", "network"]);
+  const bpnet = (opts) => reg.register(o.mesh, o.points, { method: "bpnet", ...opts });
+  const a1 = await abortAtStage(bpnet, "network", new Error("user cancelled"), /user cancelled/);
+  assert.equal(a1.error.name, "AbortError");
+  assert.deepEqual(a1.seen, ["prepare", "network"]);
   // Aborted as verification starts: no stage after it runs.
-  const c3 = new AbortController();
-  const seen3 = [];
-  await expectCode(
-    reg.register(o.mesh, o.points, {
-      method: "bpnet",
-      signal: c3.signal,
-      onProgress: (e) => {
-        seen3.push(e.stage);
-        if (e.stage === "verify") c3.abort();
-      },
-    }),
-    "ABORTED",
-  );
-  assert.deepEqual(seen3, ["prepare", "network", "verify"]);
+  const a3 = await abortAtStage(bpnet, "verify");
+  assert.deepEqual(a3.seen, ["prepare", "network", "verify"]);
   // Without verification there is no verify stage, and without refinement no refine stage.
   const plain = [];
   const r4 = await reg.register(o.mesh, o.points, { method: "bpnet", verify: "first", refine: "none", onProgress: (e) => plain.push(e.stage) });

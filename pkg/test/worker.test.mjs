@@ -3,7 +3,7 @@
 import { test } from "node:test";
 import assert from "node:assert/strict";
 import { RegistrarWorker } from "realreg/worker";
-import { lmoObject, perturbed, add, isRigid, expectCode, lmoFile } from "./lmo.mjs";
+import { lmoObject, perturbed, add, isRigid, expectCode, lmoFile, abortAtStage } from "./lmo.mjs";
 import { readFileSync } from "node:fs";
 
 const o = lmoObject(5);
@@ -59,19 +59,8 @@ test("meshes loaded in the worker stay there; BPNet progress arrives in order", 
 });
 
 test("abort crosses the boundary: the worker stops between stages with an AbortError", async () => {
-  const c = new AbortController();
-  const seen = [];
-  const err = await expectCode(
-    w.register(meshCopy(), o.points.slice(), {
-      method: "bpnet",
-      signal: c.signal,
-      onProgress: (e) => {
-        seen.push(e.stage);
-        if (e.stage === "prepare") c.abort();
-      },
-    }),
-    "ABORTED",
-  );
+  const bpnet = (opts) => w.register(meshCopy(), o.points.slice(), { method: "bpnet", ...opts });
+  const { error: err, seen } = await abortAtStage(bpnet, "prepare");
   assert.equal(err.name, "AbortError");
   // The abort message reaches the worker while it prepares; the network stage never ends.
   assert.ok(!seen.includes("refine") && !seen.includes("done"), `stages seen: ${seen}`);
