@@ -154,6 +154,22 @@ pub fn view_score_with(
     (matched as f32 / facing as f32) * (explained as f32 / scene.len() as f32)
 }
 
+/// The best of `scored` by its score, as (position, score, item): the first of equals, and
+/// a score that is not a number counts as the lowest (below every number, so it never blocks
+/// a later candidate). `None` when `scored` is empty. The one rule of every "refine each
+/// candidate, keep the best by view score" loop (hypothesis verification, multi-start ICP,
+/// PPF's re-scoring).
+pub fn best_by_score<T>(scored: impl IntoIterator<Item = (f32, T)>) -> Option<(usize, f32, T)> {
+    let mut best: Option<(usize, f32, T)> = None;
+    for (index, (s, item)) in scored.into_iter().enumerate() {
+        let s = if s.is_nan() { f32::NEG_INFINITY } else { s };
+        if best.as_ref().is_none_or(|b| s > b.1) {
+            best = Some((index, s, item));
+        }
+    }
+    best
+}
+
 impl RegistrationResult {
     /// A result for `transform` with statistics from [`inlier_stats`].
     pub fn from_transform(
@@ -200,5 +216,18 @@ mod tests {
             (none.inliers, none.fitness, none.inlier_rmse),
             (0, 0.0, 0.0)
         );
+    }
+
+    #[test]
+    fn best_by_score_keeps_the_first_of_equals_and_ranks_nan_lowest() {
+        assert_eq!(best_by_score(Vec::<(f32, char)>::new()), None);
+        let b = best_by_score([(0.5, 'a'), (0.7, 'b'), (0.7, 'c'), (0.1, 'd')]);
+        assert_eq!(b, Some((1, 0.7, 'b')));
+        // A NaN first score does not block the later ones, and loses to every number.
+        let b = best_by_score([(f32::NAN, 'a'), (0.2, 'b')]);
+        assert_eq!(b, Some((1, 0.2, 'b')));
+        let b = best_by_score([(f32::NAN, 'a'), (f32::NAN, 'b')]).unwrap();
+        assert_eq!((b.0, b.2), (0, 'a'));
+        assert_eq!(b.1, f32::NEG_INFINITY);
     }
 }

@@ -43,7 +43,7 @@ use crate::classical::icp::{IcpOptions, IcpVariant, icp_with_index};
 use crate::cloud::PointCloud;
 use crate::knn::KdIndex;
 use crate::prep::voxel_downsample;
-use crate::registration::{RegistrationResult, inlier_stats, view_score};
+use crate::registration::{RegistrationResult, best_by_score, inlier_stats, view_score};
 use crate::transform::RigidTransform;
 
 /// How the model table is built (fractions of the model's diameter).
@@ -197,8 +197,7 @@ pub fn ppf_register(
     );
     let scene_index = KdIndex::build(&scene.points).map_err(|_| PpfError::NonFinite("scene"))?;
     let eps = opts.score_distance * d;
-    let mut best: Option<(f32, RigidTransform)> = None;
-    for c in clusters.iter().take(opts.candidates.max(1)) {
+    let scored = clusters.iter().take(opts.candidates.max(1)).map(|c| {
         let pose = refine(model, scene, &scene_index, &c.pose, opts);
         let s = view_score(
             &model.dense,
@@ -209,11 +208,9 @@ pub fn ppf_register(
             eps,
             opts.eye,
         );
-        if best.is_none_or(|(b, _)| s > b) {
-            best = Some((s, pose));
-        }
-    }
-    let (score, pose) = best.ok_or(PpfError::NoVotes)?;
+        (s, pose)
+    });
+    let (_, score, pose) = best_by_score(scored).ok_or(PpfError::NoVotes)?;
     let stats = inlier_stats(
         &model.dense.points,
         &scene_index,

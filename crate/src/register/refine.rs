@@ -150,22 +150,20 @@ fn best_scored(
     refined: impl IntoIterator<Item = Result<Option<RegistrationResult>, RegisterError>>,
     viewpoint: crate::camera::Viewpoint,
 ) -> Result<Option<Scored>, RegisterError> {
-    let mut best: Option<Scored> = None;
+    let mut scored = Vec::new();
     for (index, r) in refined.into_iter().enumerate() {
-        let Some(result) = r? else {
-            continue;
-        };
-        let s = indices.view_score(p, &result.target_from_source, viewpoint);
-        let score = if s.is_nan() { f32::NEG_INFINITY } else { s };
-        if best.as_ref().is_none_or(|b| score > b.score) {
-            best = Some(Scored {
-                index,
-                score,
-                result,
-            });
+        if let Some(result) = r? {
+            let s = indices.view_score(p, &result.target_from_source, viewpoint);
+            scored.push((s, (index, result)));
         }
     }
-    Ok(best)
+    Ok(
+        crate::registration::best_by_score(scored).map(|(_, score, (index, result))| Scored {
+            index,
+            score,
+            result,
+        }),
+    )
 }
 
 /// The index in `poses` of the hypothesis `how` keeps ([`Verify`]): 0 for [`Verify::First`];

@@ -113,11 +113,12 @@ pub(super) fn refuse_held_out(train: &Corpus, cfg: &RunConfig) -> Result<(), Tra
     use std::collections::HashMap;
     let canonical = |p: &Path| std::fs::canonicalize(p).unwrap_or_else(|_| p.to_owned());
     let mut held_out = HashMap::new();
-    let lists = crate::synth::corpus::SPLITS
+    let lists: std::collections::BTreeSet<&str> = crate::synth::corpus::SPLITS
         .iter()
         .copied()
         .filter(|s| s.starts_with("test"))
-        .chain([cfg.val_split.as_str()]);
+        .chain([cfg.val_split.as_str()])
+        .collect();
     for split in lists {
         let Ok(c) = Corpus::from_split(&cfg.data_dir, split) else {
             continue;
@@ -129,14 +130,28 @@ pub(super) fn refuse_held_out(train: &Corpus, cfg: &RunConfig) -> Result<(), Tra
         }
     }
     for (source, _) in train.entries() {
-        if let MeshSource::File(p) = source
-            && let Some(split) = held_out.get(&canonical(p))
-        {
+        let MeshSource::File(p) = source else {
+            continue;
+        };
+        if let Some(split) = held_out.get(&canonical(p)) {
             return Err(TrainError::Config(format!(
                 "the training corpus {:?} holds {}, a mesh of the held-out split {split:?}; \
                  held-out meshes must stay out of training",
                 cfg.train_split,
                 p.display()
+            )));
+        }
+        // A BOP dataset's object models (models/, models_eval/: their folder holds
+        // models_info.json) are what `eval bop` measures, e.g. the LM-O objects.
+        if let Some(dir) = p.parent()
+            && dir.join("models_info.json").is_file()
+        {
+            return Err(TrainError::Config(format!(
+                "the training corpus {:?} holds {}, an object model of a BOP dataset ({} \
+                 holds models_info.json); evaluation objects must stay out of training",
+                cfg.train_split,
+                p.display(),
+                dir.display()
             )));
         }
     }
@@ -168,6 +183,21 @@ fn save_snapshot(weights: &Path, out: &Path, it: usize) -> Result<(), TrainError
     crate::net::weights::save(&to, &bytes).map_err(|e| TrainError::Snapshot(e.to_string()))
 }
 
+/// The settings of `now` whose value differs from the checkpoint's run (`before`), each as
+/// `{"checkpoint": old, "now": new}`; a setting the checkpoint does not record (an older
+/// version's) is not reported.
+pub(super) fn changed_settings(
+    before: &serde_json::Map<String, Value>,
+    now: &serde_json::Map<String, Value>,
+) -> serde_json::Map<String, Value> {
+    now.iter()
+        .filter_map(|(k, v)| {
+            let old = before.get(k)?;
+            (old != v).then(|| (k.clone(), json!({"checkpoint": old, "now": v})))
+        })
+        .collect()
+}
+
 /// The `realreg train` flags that fix a network's input: what a resume must repeat.
 fn network_flags(edges: crate::net::EdgeFeatures, input: &crate::net::InputConfig) -> String {
     format!(
@@ -189,7 +219,7 @@ pub fn run(cfg: &RunConfig, progress: &mut dyn FnMut(&Value)) -> Result<Option<V
         .map_err(|e| TrainError::Config(format!("cannot create {}: {e}", cfg.out.display())))?;
     let ckpt_dir = cfg.out.join("checkpoint");
     let device = cfg.device.clone();
-    let (mut trainer, elapsed0) = match Checkpoint::read(&ckpt_dir)? {
+    let (mut trainer, elapsed0, resumed_run) = match Checkpoint::read(&ckpt_dir)? {
         Some(_) => {
             let (mut t, state) = Checkpoint::resume(&ckpt_dir, &device)?;
             if t.net.config().edge_features != cfg.net.edge_features
@@ -205,15 +235,16 @@ pub fn run(cfg: &RunConfig, progress: &mut dyn FnMut(&Value)) -> Result<Option<V
             }
             // The command line sets the schedule of this invocation (batch, learning rate).
             t.config = cfg.optim;
-            (t, state.elapsed_s)
+            (t, state.elapsed_s, Some(state.run))
         }
         None => match &cfg.init {
-            Some(path) => (init_from(path, cfg, &device)?, 0.0),
+            Some(path) => (init_from(path, cfg, &device)?, 0.0, None),
             // Fresh weights are a function of the seed, so a resumed run can equal a
             // straight one.
             None => (
                 Trainer::seeded(&cfg.net, cfg.optim, &device, cfg.seed)?,
                 0.0,
+                None,
             ),
         },
     };
@@ -222,7 +253,7 @@ pub fn run(cfg: &RunConfig, progress: &mut dyn FnMut(&Value)) -> Result<Option<V
         progress(&v);
         log.write(v);
     };
-    let run_meta: serde_json::Map<String, Value> = json!({
+    let mut run_meta: serde_json::Map<String, Value> = json!({
         "seed": cfg.seed,
         "train_split": cfg.train_split,
         "val_split": cfg.val_split,
@@ -249,11 +280,24 @@ pub fn run(cfg: &RunConfig, progress: &mut dyn FnMut(&Value)) -> Result<Option<V
     .as_object()
     .cloned()
     .unwrap_or_default();
+    // Where the run started is the checkpoint's to say: a resume ignores `--init`.
+    if let Some(init) = resumed_run.as_ref().and_then(|r| r.get("init")) {
+        run_meta.insert("init".into(), init.clone());
+    }
     emit(
         &mut log,
         json!({"kind": "start", "iteration": trainer.iteration, "config": run_meta,
                "threads": rayon_threads(), "device": format!("{:?}", device)}),
     );
+    if let Some(before) = &resumed_run {
+        // A resume may change the data or the schedule on purpose (a curriculum, a lower
+        // learning rate); the log says what changed, so the run's history stays readable.
+        emit(
+            &mut log,
+            json!({"kind": "resume", "iteration": trainer.iteration,
+                   "changed": changed_settings(before, &run_meta)}),
+        );
+    }
     let pair = PairConfig {
         seed: cfg.seed,
         ..cfg.pair

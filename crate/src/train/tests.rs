@@ -465,6 +465,17 @@ fn a_training_corpus_with_a_held_out_mesh_is_refused_before_anything_is_written(
         "{err}"
     );
     assert!(!out.exists(), "a refused run wrote {}", out.display());
+    // A BOP dataset's object models (their folder holds models_info.json) are refused too.
+    std::fs::create_dir_all(root.join("bop/models")).unwrap();
+    std::fs::write(root.join("bop/models/obj_000001.obj"), tetra).unwrap();
+    std::fs::write(root.join("bop/models/models_info.json"), "{}").unwrap();
+    cfg.train_split = format!("split:train,dir:{}", root.join("bop/models").display());
+    let err = run::run(&cfg, &mut |_| {}).unwrap_err().to_string();
+    assert!(
+        err.contains("object model of a BOP dataset") && err.contains("obj_000001.obj"),
+        "{err}"
+    );
+    assert!(!out.exists(), "a refused run wrote {}", out.display());
     // The split's own training folder passes the check.
     cfg.train_split = "split:train/kit".into();
     let train = run::corpus(&cfg, &cfg.train_split).unwrap();
@@ -500,4 +511,82 @@ fn snapshots_keep_the_weights_of_every_nth_iteration_and_average() {
     let mid: Vec<f32> = pa.iter().zip(&pb).map(|(x, y)| 0.5 * (x + y)).collect();
     assert!(max_abs_diff(&params_of(&mean), &mid) < 1e-6);
     let _ = std::fs::remove_dir_all(&out);
+}
+
+/// The log lines of one kind in `out/log.jsonl`.
+fn log_lines(out: &std::path::Path, kind: &str) -> Vec<serde_json::Value> {
+    std::fs::read_to_string(out.join("log.jsonl"))
+        .unwrap()
+        .lines()
+        .filter_map(|l| serde_json::from_str::<serde_json::Value>(l).ok())
+        .filter(|v| v["kind"] == kind)
+        .collect()
+}
+
+#[test]
+fn changed_settings_lists_what_differs_from_the_checkpoints_run() {
+    let before = serde_json::json!({"train_split": "train", "learning_rate": 1e-3, "seed": 0});
+    let now = serde_json::json!({"train_split": "split:train/ycb", "learning_rate": 1e-3,
+                                 "seed": 0, "occlusion": 0.5});
+    let changed = run::changed_settings(before.as_object().unwrap(), now.as_object().unwrap());
+    assert_eq!(
+        serde_json::Value::Object(changed),
+        serde_json::json!({"train_split": {"checkpoint": "train", "now": "split:train/ycb"}}),
+        "a setting the checkpoint does not record (occlusion here) is not a change"
+    );
+}
+
+#[test]
+fn a_resume_on_another_corpus_says_so_in_the_log_and_keeps_where_the_run_started() {
+    let base = std::env::temp_dir().join(format!("realreg-resume-corpus-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&base);
+    std::fs::create_dir_all(&base).unwrap();
+    let edges = crate::net::EdgeFeatures::Invariant;
+    let out = base.join("run");
+    let init = base.join("init.rrw");
+    let first = tiny_run(&out, 3, edges);
+    let net = first.net.init(&cpu()).unwrap();
+    std::fs::write(&init, weights::to_bytes(&net, Default::default()).unwrap()).unwrap();
+    run::run(
+        &RunConfig {
+            init: Some(init.clone()),
+            ..first
+        },
+        &mut |_| {},
+    )
+    .unwrap();
+    assert!(
+        log_lines(&out, "resume").is_empty(),
+        "a fresh run is not a resume"
+    );
+
+    // Resumed on one procedural family, without repeating --init.
+    let mut second = tiny_run(&out, 6, edges);
+    second.train_split = "procedural:torus".into();
+    let mut seen = Vec::new();
+    run::run(&second, &mut |v| seen.push(v.clone())).unwrap();
+    let resume = log_lines(&out, "resume");
+    assert_eq!(resume.len(), 1);
+    assert_eq!(resume[0]["iteration"], 3);
+    assert_eq!(
+        resume[0]["changed"],
+        serde_json::json!({"train_split": {"checkpoint": "procedural", "now": "procedural:torus"}}),
+    );
+    assert!(
+        seen.iter().any(|v| v["kind"] == "resume"),
+        "the progress callback sees it"
+    );
+    let starts = log_lines(&out, "start");
+    assert_eq!(starts[1]["config"]["init"], init.display().to_string());
+    assert_eq!(starts[1]["config"]["train_split"], "procedural:torus");
+
+    // A third invocation on the same corpus changes nothing.
+    let mut third = tiny_run(&out, 8, edges);
+    third.train_split = "procedural:torus".into();
+    run::run(&third, &mut |_| {}).unwrap();
+    assert_eq!(
+        log_lines(&out, "resume")[1]["changed"],
+        serde_json::json!({})
+    );
+    let _ = std::fs::remove_dir_all(&base);
 }

@@ -2,10 +2,9 @@
 //! (BOP names; see `realreg::register::cli`).
 //!
 //! ```text
-//! realreg register --model MESH (.ply .obj .stl .off)
-//!     ( --target CLOUD (.ply .pcd)
-//!     | --depth D.png --camera K.json [--mask M.png]
-//!     | --bop ROOT --scene S --im I --obj O )
+//! realreg register ( --model MESH (.ply .obj .stl .off)
+//!         ( --target CLOUD (.ply .pcd) | --depth D.png --camera K.json [--mask M.png] )
+//!     | [--model MESH] --bop ROOT --scene S --im I --obj O )
 //!     [--init POSE.json] --method icp|icp-plane|icp-multistart|fgr|ransac|teaser|ppf|bpnet|dcp|prnet|idam|idam-m
 //!     [--weights W.rrw] [--refine icp] [--voxel V] [--max-corr D] [--iters N] [--seed K] [--repeat N] --json
 //! ```
@@ -14,13 +13,15 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use clap::Args;
+use realreg::io::bop::BopDataset;
 use realreg::register::cli::{RegisterArgs, TargetSource, run};
 
 #[derive(Args)]
 pub struct RegisterCliArgs {
-    /// Model mesh (.ply .obj .stl .off), in the observation's unit.
-    #[arg(long)]
-    model: PathBuf,
+    /// Model mesh (.ply .obj .stl .off), in the observation's unit (with --bop, default: the
+    /// dataset's models/obj_OOOOOO.ply).
+    #[arg(long, required_unless_present = "bop")]
+    model: Option<PathBuf>,
     /// Observed cloud (.ply .pcd), camera frame.
     #[arg(long, conflicts_with_all = ["depth", "bop"])]
     target: Option<PathBuf>,
@@ -121,8 +122,13 @@ pub fn register(args: &RegisterCliArgs) -> Result<bool, String> {
         Some(r) => Some(r.parse().map_err(|e| format!("--refine: {e}"))?),
         None => None,
     };
+    let model = match (&args.model, &target) {
+        (Some(m), _) => m.clone(),
+        (None, TargetSource::Bop { root, obj, .. }) => BopDataset::new(root).model_path(*obj),
+        (None, _) => return Err("--model is needed unless --bop names the dataset".to_owned()),
+    };
     let lib_args = RegisterArgs {
-        model: args.model.clone(),
+        model,
         target,
         init: args.init.clone(),
         method: args.method.parse().map_err(|e| format!("--method: {e}"))?,
