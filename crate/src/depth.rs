@@ -17,7 +17,8 @@ pub struct DepthImage {
 impl DepthImage {
     /// Checks that `data` holds exactly `width × height` values.
     pub fn check_len(&self) -> Result<(), DepthError> {
-        if self.data.len() != self.width * self.height {
+        // `checked_mul`: on wasm32 a 65536 × 65536 image would wrap to 0 pixels.
+        if self.width.checked_mul(self.height) != Some(self.data.len()) {
             return Err(DepthError::DataLength {
                 width: self.width,
                 height: self.height,
@@ -65,7 +66,7 @@ impl Mask {
 /// Why a depth image could not be back-projected.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum DepthError {
-    #[error("depth image is {width}×{height} but holds {len} values (expected {})", width * height)]
+    #[error("depth image is {width}×{height} but holds {len} values (expected {})", width.saturating_mul(*height))]
     DataLength {
         width: usize,
         height: usize,
@@ -246,11 +247,15 @@ pub fn median(mut values: Vec<f32>) -> Option<f32> {
 /// Erosion by a `(2r+1)×(2r+1)` square: a pixel stays set when every pixel within
 /// Chebyshev distance `radius_px` that lies inside the image is set. Pixels outside the
 /// image count as set (OpenCV's `erode` border), so the image border does not erode.
-/// O(pixels) for any radius. A mask whose data length is wrong comes back all unset.
+/// O(pixels) for any radius. A mask whose data length is wrong comes back all unset (with
+/// the length it had).
 pub fn erode(mask: &Mask, radius_px: u32) -> Mask {
     let (w, h) = (mask.width, mask.height);
-    if mask.data.len() != w * h {
-        return Mask::filled(w, h, false);
+    if w.checked_mul(h) != Some(mask.data.len()) {
+        return Mask {
+            data: vec![false; mask.data.len()],
+            ..*mask
+        };
     }
     if radius_px == 0 || w == 0 || h == 0 {
         return mask.clone();
@@ -286,7 +291,7 @@ fn min_filter_1d(
         }
         for j in 0..len {
             let lo = j.saturating_sub(r);
-            let hi = (j + r + 1).min(len);
+            let hi = j.saturating_add(r).saturating_add(1).min(len);
             if let Some(o) = out.get_mut(base + j * step) {
                 *o = unset_prefix[hi] == unset_prefix[lo];
             }

@@ -153,6 +153,28 @@ pub fn load_cloud_file(path: &Path) -> Result<PointCloud, FormatError> {
     load_cloud(&read_file(path)?, format, &name)
 }
 
+/// Writes `bytes` to `path` atomically: to a temporary file beside it whose name no user
+/// file shares (`.{name}.{pid}.tmp`), then renamed over `path`; on failure the temporary file
+/// is removed and `path` is as it was. A reader never sees a half-written file.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    // No files (and no process ids: `process::id` panics there) on wasm32.
+    if cfg!(target_arch = "wasm32") {
+        return Err(std::io::ErrorKind::Unsupported.into());
+    }
+    let name = path
+        .file_name()
+        .ok_or_else(|| std::io::Error::other("the path names no file"))?;
+    let mut tmp_name = std::ffi::OsString::from(".");
+    tmp_name.push(name);
+    tmp_name.push(format!(".{}.tmp", std::process::id()));
+    let tmp = path.with_file_name(tmp_name);
+    let written = std::fs::write(&tmp, bytes).and_then(|()| std::fs::rename(&tmp, path));
+    if written.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    written
+}
+
 fn extension(path: &Path) -> Option<&str> {
     path.extension().and_then(|e| e.to_str())
 }
@@ -185,6 +207,30 @@ pub(crate) fn read_file(path: &Path) -> Result<Vec<u8>, FormatError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn write_atomic_replaces_the_file_and_leaves_its_neighbours_alone() {
+        let dir = std::env::temp_dir().join(format!("realreg-atomic-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        // A file named as the old temporary (`out.tmp`) is a user's file, not ours.
+        std::fs::write(dir.join("out.tmp"), b"keep").unwrap();
+        write_atomic(&dir.join("out.rrw"), b"one").unwrap();
+        write_atomic(&dir.join("out.rrw"), b"two").unwrap();
+        assert_eq!(std::fs::read(dir.join("out.rrw")).unwrap(), b"two");
+        assert_eq!(std::fs::read(dir.join("out.tmp")).unwrap(), b"keep");
+        let mut names: Vec<_> = std::fs::read_dir(&dir)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().into_string().unwrap())
+            .collect();
+        names.sort();
+        assert_eq!(names, ["out.rrw", "out.tmp"], "no temporary file is left");
+        // A directory in the way: the error is returned and no temporary file stays.
+        std::fs::create_dir_all(dir.join("sub.rrw")).unwrap();
+        assert!(write_atomic(&dir.join("sub.rrw"), b"x").is_err());
+        assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 3);
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 
     #[test]
     fn format_names() {

@@ -13,6 +13,11 @@
 //! [`prepare_pair`] ([`pipeline`]) chains normalisation, voxelisation and subsampling the way the official
 //! code (`Dangzheng/MatchNorm_release`, `utils/utils.py::voxelization`) does.
 
+/// The most draws of the network input one registration may ask for
+/// ([`PrepareConfig::draws`]; the CLI's `--draws` and the npm package's `draws`): each is a
+/// network pass and a round of hypothesis refinements.
+pub const MAX_DRAWS: usize = 16;
+
 pub mod crop;
 pub mod normalise;
 pub mod normals;

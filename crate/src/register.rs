@@ -103,6 +103,24 @@ pub enum RegisterError {
     },
     #[error("{name} is {value}; it must be finite and positive")]
     BadOption { name: &'static str, value: f32 },
+    /// A voxel above [`prepare::MAX_VOXEL_FRACTION_OF_DIAMETER`] of the model's diameter: a
+    /// handful of points would be left, and any pose would fit them.
+    #[error(
+        "the voxel size {voxel} is more than {max_fraction} × the model's diameter {diameter}: \
+         too few points would be left to register (the default is 0.03 × the diameter)"
+    )]
+    VoxelTooCoarse {
+        voxel: f32,
+        diameter: f32,
+        max_fraction: f32,
+    },
+    /// [`RegisterOptions::iterations`] above [`Method::max_iterations`].
+    #[error("iterations is {value}; {method} takes at most {max}")]
+    TooManyIterations {
+        method: Method,
+        value: usize,
+        max: usize,
+    },
     /// The target's extent and the model's size differ by more than
     /// [`prepare::UNIT_MISMATCH_RATIO`] either way: almost always one cloud in mm and the
     /// other in m.

@@ -379,10 +379,16 @@ impl Trainer {
     /// (build or load it there: moving parameters with `to_device` would make them outputs of
     /// a graph node that the first backward pass consumes).
     pub fn from_net(net: Bpnet, config: OptimConfig, device: Device) -> Result<Self, TrainError> {
-        if config.batch == 0 || !(config.learning_rate > 0.0) {
+        if config.batch == 0 {
             return Err(TrainError::Config(
-                "batch ≥ 1 and a positive learning rate".into(),
+                "batch is 0; it must be at least 1".into(),
             ));
+        }
+        if !(config.learning_rate.is_finite() && config.learning_rate > 0.0) {
+            return Err(TrainError::Config(format!(
+                "the learning rate is {}; it must be a finite number above 0",
+                config.learning_rate
+            )));
         }
         if (config.loss == Loss::Prnet) != net.config().prnet.is_some() {
             return Err(TrainError::Config(

@@ -60,8 +60,31 @@ export function clean(o: Record<string, unknown>): Record<string, unknown> {
   return out;
 }
 
+/** A mesh as `loadMesh` returns it (checked: a `kind: "mesh"` object with its arrays). */
 export function isMesh(m: unknown): m is Mesh {
-  return typeof m === "object" && m !== null && (m as Mesh).kind === "mesh";
+  return (
+    typeof m === "object" &&
+    m !== null &&
+    (m as Mesh).kind === "mesh" &&
+    (m as Mesh).vertices instanceof Float32Array &&
+    (m as Mesh).triangles instanceof Uint32Array
+  );
+}
+
+/** A seed: a non-negative safe integer (`undefined` stays the default). */
+export function seedOf(seed: unknown, name = "seed"): number | undefined {
+  if (seed === undefined) return undefined;
+  if (typeof seed !== "number" || !Number.isSafeInteger(seed) || seed < 0)
+    throw new RealregError("INVALID_INPUT", `${name} must be a non-negative integer, not ${describe(seed)}`);
+  return seed;
+}
+
+/** A count of surface samples: an integer from 1 to the core's `maxSurfaceSamples`. */
+export function samplesOf(count: unknown, name: string): number {
+  const max = limits().maxSurfaceSamples;
+  if (typeof count !== "number" || !Number.isInteger(count) || count < 1 || count > max)
+    throw new RealregError("INVALID_INPUT", `${name} must be an integer from 1 to ${max}, not ${describe(count)}`);
+  return count;
 }
 
 /** Parses a mesh file (OFF, PLY, OBJ, STL). */
@@ -110,10 +133,16 @@ function depthArgs(depth: Uint16Array | DepthImage, o: { width?: number; height?
   return { data, width, height };
 }
 
-function maskArg(mask: Uint8Array | MaskImage | undefined): Uint8Array | undefined {
+function maskArg(mask: Uint8Array | MaskImage | undefined, width: number, height: number): Uint8Array | undefined {
   if (mask === undefined || mask === null) return undefined;
   if (mask instanceof Uint8Array) return mask;
-  if (typeof mask === "object" && (mask as MaskImage).data instanceof Uint8Array) return (mask as MaskImage).data;
+  if (typeof mask === "object" && (mask as MaskImage).data instanceof Uint8Array) {
+    const m = mask as MaskImage;
+    // A MaskImage says its size: a transposed mask of the right length is still wrong.
+    if ((m.width !== undefined && m.width !== width) || (m.height !== undefined && m.height !== height))
+      throw new RealregError("INVALID_INPUT", `mask is ${m.width}×${m.height} but the depth image is ${width}×${height}`);
+    return m.data;
+  }
   throw new RealregError("INVALID_INPUT", `mask must be a Uint8Array or a MaskImage, not ${describe(mask)}`);
 }
 
@@ -124,7 +153,7 @@ export function depthToPoints(depth: Uint16Array | DepthImage, options: DepthToP
     throw new RealregError("INVALID_INPUT", "depthToPoints needs an options object with K");
   const { mask, width: _w, height: _h, K, ...rest } = options;
   const d = depthArgs(depth, options);
-  const m = maskArg(mask);
+  const m = maskArg(mask, d.width, d.height);
   return guard(() =>
     rawSync().depthToPointsWith(d.data, m, clean({ ...rest, width: d.width, height: d.height, K: numbers(K, "K", 9) }) as never),
   );
@@ -133,9 +162,10 @@ export function depthToPoints(depth: Uint16Array | DepthImage, options: DepthToP
 /** `count` area-weighted surface samples of a mesh with their face normals (seeded). */
 export function sampleSurface(mesh: Mesh, count?: number, seed = 0): Cloud {
   if (!isMesh(mesh)) throw new RealregError("INVALID_INPUT", `mesh must be what loadMesh returns, not ${describe(mesh)}`);
+  const n = samplesOf(count ?? limits().modelSamples, "count");
+  const s64 = BigInt(seedOf(seed) ?? 0);
   return guard(() => {
-    const n = count ?? limits().modelSamples;
-    const s = rawSync().sampleSurface(mesh.vertices, mesh.triangles, n, BigInt(Math.trunc(seed)));
+    const s = rawSync().sampleSurface(mesh.vertices, mesh.triangles, n, s64);
     return { kind: "cloud", points: s.points, normals: s.normals.length ? s.normals : undefined };
   });
 }
@@ -218,7 +248,7 @@ const sampled = new WeakMap<Mesh, Map<string, Cloud>>();
 
 export function modelCloud(model: ModelInput, count?: number, seed = 0): Cloud {
   if (isMesh(model)) {
-    const samples = count ?? limits().modelSamples;
+    const samples = samplesOf(count ?? limits().modelSamples, "modelSamples");
     let byKey = sampled.get(model);
     if (!byKey) sampled.set(model, (byKey = new Map()));
     const key = `${samples}:${seed}`;

@@ -4,7 +4,7 @@
 
 import { RealregError, guard, guardAsync, throwIfAborted, toRealregError } from "./errors.js";
 import { hasWebGpu, yieldToEventLoop } from "./env.js";
-import { clean, cloudOf, describe, f32, isMesh, modelCloud } from "./io.js";
+import { clean, cloudOf, describe, f32, isMesh, modelCloud, seedOf } from "./io.js";
 import { type Raw, init, limits, webgpuModule } from "./wasm.js";
 import { weightsBytes } from "./weights.js";
 import type {
@@ -32,12 +32,6 @@ function rejectUnknown(o: object, allowed: string[], what: string) {
       throw new RealregError("INVALID_INPUT", `${what} options: unknown field \`${k}\`, expected one of ${allowed.join(", ")}`);
 }
 
-function seedOf(seed: unknown): number | undefined {
-  if (seed === undefined) return undefined;
-  if (typeof seed !== "number" || !Number.isSafeInteger(seed) || seed < 0)
-    throw new RealregError("INVALID_INPUT", `seed must be a non-negative integer, not ${String(seed)}`);
-  return seed;
-}
 
 /** Frees a wasm object without masking the error in flight (a trap can leave it borrowed). */
 function free(o: { free(): void }) {

@@ -65,6 +65,8 @@ export interface Limits {
   maxNetPoints: number;
   /** Surface samples of a mesh model by default. */
   modelSamples: number;
+  /** Surface samples one call draws at most (`sampleSurface`'s count, `modelSamples`). */
+  maxSurfaceSamples: number;
   /** `confidence` below this sets `lowConfidence` (0.25). */
   lowConfidence: number;
 }

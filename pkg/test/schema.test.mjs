@@ -87,5 +87,6 @@ test("types.ts and errors.ts declare exactly what the core accepts", async () =>
   assert.deepEqual(limits(), schema.limits);
   assert.equal(schema.limits.modelSamples, 50_000);
   assert.equal(schema.limits.maxNetPoints, 4096);
+  assert.equal(schema.limits.maxSurfaceSamples, 5_000_000);
   assert.ok(types.includes(`threshold (${schema.limits.lowConfidence})`), "types.ts documents the low-confidence threshold");
 });

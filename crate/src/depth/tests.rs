@@ -137,3 +137,36 @@ fn median_rank() {
     assert_eq!(median(vec![3.0, 1.0, 2.0]), Some(2.0));
     assert_eq!(median(vec![4.0, 1.0, 3.0, 2.0]), Some(3.0));
 }
+
+#[test]
+fn sizes_whose_pixel_count_overflows_are_refused_not_wrapped() {
+    // 2^32 × 2^32 pixels wraps to 0 in usize arithmetic on 32-bit (and 64-bit) targets.
+    let side = 1usize << (usize::BITS / 2);
+    let huge = DepthImage {
+        width: side,
+        height: side,
+        data: vec![],
+    };
+    assert!(matches!(
+        huge.check_len(),
+        Err(DepthError::DataLength { len: 0, .. })
+    ));
+    assert!(
+        huge.check_len()
+            .unwrap_err()
+            .to_string()
+            .contains(&side.to_string())
+    );
+    // A mask of the same size with no data: erosion returns it unset, with its length, and
+    // neither allocates the nominal size nor wraps the radius.
+    let m = Mask {
+        width: side,
+        height: side,
+        data: vec![true; 3],
+    };
+    let e = erode(&m, u32::MAX);
+    assert_eq!(e.data, vec![false; 3]);
+    // The largest radius on a real mask erodes everything but keeps the border rule.
+    let ok = Mask::filled(4, 3, true);
+    assert_eq!(erode(&ok, u32::MAX), ok);
+}

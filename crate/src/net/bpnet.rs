@@ -643,16 +643,10 @@ impl Bpnet {
         self.finish(source, target, values)
     }
 
-    /// One pair with an asynchronous readback (required on WebGPU in the browser).
-    pub async fn predict_async(
-        &self,
-        source: &[Vec3],
-        target: &[Vec3],
-        device: &Device,
-    ) -> Result<Prediction, NetError> {
-        Self::check_input(source, target)?;
-        // The FPFH embedding reads the input back synchronously (a trap on WebGPU in a
-        // browser).
+    /// Whether this network can run on `device` without a synchronous readback (which traps
+    /// on WebGPU in a browser): IDAM(FPFH) computes its embedding on the host, so it needs the
+    /// CPU device.
+    pub fn check_async_device(&self, device: &Device) -> Result<(), NetError> {
         if self
             .config()
             .idam
@@ -663,6 +657,18 @@ impl Bpnet {
                 "IDAM(FPFH) (FPFH is computed on the host)",
             ));
         }
+        Ok(())
+    }
+
+    /// One pair with an asynchronous readback (required on WebGPU in the browser).
+    pub async fn predict_async(
+        &self,
+        source: &[Vec3],
+        target: &[Vec3],
+        device: &Device,
+    ) -> Result<Prediction, NetError> {
+        Self::check_input(source, target)?;
+        self.check_async_device(device)?;
         if let Some((packed, columns)) = self.packed_head(source, target, device) {
             let packed = super::read_f32(packed).await.map_err(NetError::Readback)?;
             return self.finish_packed(source, target, &packed, columns);

@@ -204,7 +204,9 @@ pub enum ConfigError {
     Heads { heads: usize, emb_dims: usize },
     #[error("sinkhorn needs iterations > 0, a positive lambda and a finite bin score")]
     Sinkhorn,
-    #[error("input needs 3 to {MAX_INPUT_POINTS} points per cloud and a positive voxel size")]
+    #[error(
+        "input needs {MIN_INPUT_POINTS} to {MAX_INPUT_POINTS} points per cloud and a positive voxel size"
+    )]
     Input,
     #[error("hard_threshold must be in [0, 1) (found {value})")]
     HardThreshold { value: f32 },
@@ -224,6 +226,9 @@ pub enum ConfigError {
 /// `numSource` / `numTarget` too): the input clouds are padded to these sizes and the
 /// attention is quadratic in them, so a weights header cannot make them large.
 pub const MAX_INPUT_POINTS: usize = 4096;
+
+/// The fewest points per cloud of a network's input (a pose needs three matches).
+pub const MIN_INPUT_POINTS: usize = 3;
 
 /// BPNet's configuration. `Default` is [`BpnetConfig::small`].
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -492,7 +497,7 @@ impl BpnetConfig {
             return Err(ConfigError::Sinkhorn);
         }
         let i = &self.input;
-        let points = 3..=MAX_INPUT_POINTS;
+        let points = MIN_INPUT_POINTS..=MAX_INPUT_POINTS;
         if !points.contains(&i.num_source)
             || !points.contains(&i.num_target)
             || !(i.voxel_size.is_finite() && i.voxel_size > 0.0)

@@ -140,6 +140,16 @@ fn weights_round_trip_and_reject_corruption_and_mismatches() {
         weights::from_bytes(b"not weights at all", None, &device),
         Err(WeightsError::BadMagic)
     ));
+    // The first 10 bytes of a weights file: truncated, not foreign.
+    assert!(matches!(
+        weights::from_bytes(&bytes[..10], None, &device),
+        Err(WeightsError::Truncated(_))
+    ));
+    // Bytes after the payload: said as such, not as a truncation.
+    let mut longer = bytes.clone();
+    longer.extend([0u8; 7]);
+    let err = weights::from_bytes(&longer, None, &device).unwrap_err();
+    assert!(err.to_string().contains("7 extra bytes"), "{err}");
     let err = weights::from_bytes(&bytes, Some(&BpnetConfig::small()), &device).unwrap_err();
     assert!(matches!(err, WeightsError::Mismatch { .. }), "{err}");
     assert!(err.to_string().contains("small"), "{err}");

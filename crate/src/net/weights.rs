@@ -168,11 +168,15 @@ pub async fn to_bytes_async(
 /// Splits and checks a weights file: its header and payload.
 pub fn read_header(bytes: &[u8]) -> Result<(WeightsHeader, &[u8]), WeightsError> {
     if bytes.len() < 12 || &bytes[..8] != MAGIC {
-        return Err(if bytes.len() < 12 && MAGIC.starts_with(bytes) {
-            WeightsError::Truncated(format!("{} bytes", bytes.len()))
-        } else {
-            WeightsError::BadMagic
-        });
+        // A file that stops within the first 12 bytes but starts as a weights file does is
+        // truncated, not foreign.
+        return Err(
+            if bytes.len() < 12 && MAGIC.starts_with(&bytes[..bytes.len().min(8)]) {
+                WeightsError::Truncated(format!("{} bytes", bytes.len()))
+            } else {
+                WeightsError::BadMagic
+            },
+        );
     }
     let len = u32::from_le_bytes(bytes[8..12].try_into().expect("4 bytes")) as usize;
     let json = bytes.get(12..12 + len).ok_or_else(|| {
@@ -186,11 +190,19 @@ pub fn read_header(bytes: &[u8]) -> Result<(WeightsHeader, &[u8]), WeightsError>
         });
     }
     let payload = &bytes[12 + len..];
-    if payload.len() != header.payload_len {
+    if payload.len() < header.payload_len {
         return Err(WeightsError::Truncated(format!(
             "payload of {} bytes, header says {}",
             payload.len(),
             header.payload_len
+        )));
+    }
+    if payload.len() > header.payload_len {
+        return Err(WeightsError::Header(format!(
+            "the payload has {} bytes but the header says {}: {} extra bytes at the end of the file",
+            payload.len(),
+            header.payload_len,
+            payload.len() - header.payload_len
         )));
     }
     let actual = crc32fast::hash(payload);
@@ -328,7 +340,5 @@ pub fn save(path: &std::path::Path, bytes: &[u8]) -> Result<(), WeightsError> {
     if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).map_err(io)?;
     }
-    let tmp = path.with_extension("tmp");
-    std::fs::write(&tmp, bytes).map_err(io)?;
-    std::fs::rename(&tmp, path).map_err(io)
+    crate::io::write_atomic(path, bytes).map_err(io)
 }

@@ -11,7 +11,7 @@ use std::path::{Path, PathBuf};
 use serde_json::{Map, Value, json};
 
 use super::pose_json::{parse_camera, parse_pose, result_json};
-use super::{Method, Refine, RegisterOptions, Registered, register_with};
+use super::{Method, Refine, RegisterError, RegisterOptions, Registered, register_with};
 use crate::cloud::PointCloud;
 use crate::depth::{BackprojectOptions, depth_to_points, median};
 use crate::eval::{evaluate_pose, model_diameter};
@@ -102,17 +102,103 @@ pub fn parse_viewpoint(s: &str) -> Result<crate::camera::Viewpoint, String> {
 }
 
 /// The network input: the weights' own, or `points` = (source, target) with the voxel
-/// scaled to match; each count at least 16.
+/// scaled to match; each count 16 to [`crate::net::config::MAX_INPUT_POINTS`].
 pub fn net_input(
     weights: crate::net::InputConfig,
     points: Option<(usize, usize)>,
 ) -> Result<crate::net::InputConfig, String> {
     match points {
         None => Ok(weights),
-        Some((n, m)) if n >= 16 && m >= 16 => Ok(weights.with_points(n, m)),
-        Some((n, m)) => Err(format!(
-            "--points {n},{m}: each cloud needs at least 16 points"
+        Some((n, m)) => {
+            check_points(n, m)?;
+            Ok(weights.with_points(n, m))
+        }
+    }
+}
+
+/// `--points N,M`: each count 16 (enough for the k-NN graph and a pose) to
+/// [`crate::net::config::MAX_INPUT_POINTS`] (the bound weight files hold their input to: past
+/// it the attention's N² memory outgrows a browser tab, and a CPU pass takes minutes).
+pub fn check_points(n: usize, m: usize) -> Result<(), String> {
+    let max = crate::net::config::MAX_INPUT_POINTS;
+    if (16..=max).contains(&n) && (16..=max).contains(&m) {
+        Ok(())
+    } else {
+        Err(format!(
+            "--points {n},{m}: each cloud takes 16 to {max} points"
+        ))
+    }
+}
+
+/// `--draws N`: 1 to [`crate::prep::MAX_DRAWS`] (0 reads as 1).
+pub fn check_draws(draws: usize) -> Result<(), String> {
+    let max = crate::prep::MAX_DRAWS;
+    if draws <= max {
+        Ok(())
+    } else {
+        Err(format!("--draws {draws}: takes 1 to {max}"))
+    }
+}
+
+/// The flags of the learned methods are refused with a classical one (they would be
+/// silently ignored), and `--draws` is bounded.
+fn check_network_flags(args: &RegisterArgs) -> Result<(), String> {
+    check_draws(args.draws)?;
+    if args.method.is_learned() {
+        return Ok(());
+    }
+    let given = [
+        (args.weights.is_some(), "--weights"),
+        (args.points.is_some(), "--points"),
+        (args.selection.is_some(), "--selection"),
+        (args.draws > 1, "--draws"),
+    ];
+    match given.iter().find(|(set, _)| *set) {
+        Some((_, flag)) => Err(format!(
+            "{flag} applies to the learned methods (bpnet, dcp, prnet, idam, idam-m), not {}",
+            args.method
         )),
+        None => Ok(()),
+    }
+}
+
+/// A registration error with the options named as the command line spells them.
+fn cli_error(e: RegisterError) -> String {
+    match e {
+        RegisterError::BadOption { name, value } => {
+            let flag = match name {
+                "voxel_size" => "--voxel",
+                "max_correspondence_distance" => "--max-corr",
+                other => other,
+            };
+            format!("{flag} is {value}; it must be finite and positive")
+        }
+        RegisterError::TooManyIterations { method, value, max } => {
+            format!("--iters {value}: {method} takes at most {max}")
+        }
+        e => e.to_string(),
+    }
+}
+
+/// Why a target came out empty, naming its input.
+fn empty_target(source: &TargetSource) -> String {
+    match source {
+        TargetSource::Cloud(p) => format!(
+            "{}: the cloud has no points with finite coordinates",
+            p.display()
+        ),
+        TargetSource::Depth { depth, mask, .. } => match mask {
+            Some(m) => format!(
+                "{}: no pixel has a depth reading under the mask {}",
+                depth.display(),
+                m.display()
+            ),
+            None => format!("{}: no pixel has a depth reading", depth.display()),
+        },
+        TargetSource::Bop { scene, im, obj, .. } => format!(
+            "scene {scene}, image {im}, object {obj}: no depth reading under the object's \
+             visible mask"
+        ),
     }
 }
 
@@ -135,9 +221,19 @@ pub fn parse_points(s: &str) -> Result<(usize, usize), String> {
 
 /// Loads, registers and reports. `clock` returns milliseconds (natively from `Instant`).
 pub fn run(args: &RegisterArgs, clock: &mut dyn FnMut() -> f64) -> Result<Value, String> {
+    check_network_flags(args)?;
     let mesh = crate::io::load_mesh_file(&args.model).map_err(|e| e.to_string())?;
+    if mesh.vertices.is_empty() {
+        return Err(format!(
+            "{}: the mesh has no vertices",
+            args.model.display()
+        ));
+    }
     let model = model_cloud(&mesh, args.seed);
     let (target, gt) = load_target(&args.target, &mesh)?;
+    if target.is_empty() {
+        return Err(empty_target(&args.target));
+    }
     let init = match &args.init {
         Some(p) => {
             Some(parse_pose(&read(p)?, &p.display().to_string()).map_err(|e| e.to_string())?)
@@ -183,7 +279,7 @@ pub fn run(args: &RegisterArgs, clock: &mut dyn FnMut() -> f64) -> Result<Value,
     let mut last: Option<Registered> = None;
     for _ in 0..args.repeat.max(1) {
         let t0 = clock();
-        let r = register_with(&model, &target, &opts, net_ref, clock).map_err(|e| e.to_string())?;
+        let r = register_with(&model, &target, &opts, net_ref, clock).map_err(cli_error)?;
         total.push(clock() - t0);
         stage.push(r.result.time_ms);
         fine.push(r.refined.as_ref().map_or(0.0, |f| f.time_ms));
@@ -336,8 +432,10 @@ fn load_target(source: &TargetSource, mesh: &Mesh) -> Result<(PointCloud, Option
                 mask: m.as_ref(),
                 ..Default::default()
             };
-            let c = depth_to_points(&d, &cam.intrinsics, &opts)
-                .map_err(|e| format!("{}: {e}", depth.display()))?;
+            let c = depth_to_points(&d, &cam.intrinsics, &opts).map_err(|e| match mask {
+                Some(m) => format!("{} with the mask {}: {e}", depth.display(), m.display()),
+                None => format!("{}: {e}", depth.display()),
+            })?;
             Ok((c, None))
         }
         TargetSource::Bop {

@@ -73,6 +73,18 @@ impl Method {
         )
     }
 
+    /// The largest [`super::RegisterOptions::iterations`] it takes: a bound on the time and
+    /// memory one call may ask for (icp-multistart's starts are two ICP rounds each and are
+    /// laid out up front; ICP's are iterations over every point; RANSAC's hypotheses, FGR's
+    /// and TEASER++'s iterations are cheap).
+    pub fn max_iterations(self) -> usize {
+        match self {
+            Method::IcpMultistart => 10_000,
+            Method::Icp | Method::IcpPlane => 100_000,
+            _ => 10_000_000,
+        }
+    }
+
     /// The command-line name.
     pub fn name(self) -> &'static str {
         name_of(self, &Self::ALL, &Self::NAMES)

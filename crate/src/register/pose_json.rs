@@ -98,6 +98,19 @@ pub fn parse_pose(text: &str, input: &str) -> Result<RigidTransform, JsonError> 
 /// A camera JSON: `cam_K` (row-major 9) or `fx, fy, cx, cy`; `depth_scale` optional (1.0).
 pub fn parse_camera(text: &str, input: &str) -> Result<CameraJson, JsonError> {
     let m = object(text, input)?;
+    // A whole BOP scene_camera.json is keyed by image id: say which entry to give.
+    if !m.contains_key("cam_K")
+        && let Some((id, _)) = m.iter().find(|(_, v)| v.get("cam_K").is_some())
+    {
+        return Err(JsonError::Field {
+            input: input.to_owned(),
+            key: "cam_K",
+            message: format!(
+                "missing; this looks like a BOP scene_camera.json keyed by image id: give one \
+                 image's entry, e.g. the object under \"{id}\""
+            ),
+        });
+    }
     let intrinsics = if m.contains_key("cam_K") || !m.contains_key("fx") {
         let k = numbers(&m, "cam_K", 9, input)?;
         Intrinsics::from_k_row_major(&k).map_err(|e| JsonError::Field {

@@ -10,6 +10,10 @@ use crate::prep::{PrepareConfig, PreparedPair, estimate_normals, prepare_pair, v
 
 /// Voxel size as a fraction of the model diameter when none is given.
 pub const VOXEL_FRACTION_OF_DIAMETER: f32 = 0.03;
+
+/// The coarsest voxel accepted, as a fraction of the model's diameter: at a quarter of it a
+/// model keeps a few dozen points at most, below what any method registers reliably.
+pub const MAX_VOXEL_FRACTION_OF_DIAMETER: f32 = 0.25;
 /// ICP (and refinement) correspondence distance in voxels when none is given.
 pub const ICP_DISTANCE_VOXELS: f32 = 3.0;
 /// Neighbours of the PCA normals.
@@ -98,6 +102,15 @@ fn prepare_method_clouds(
             return Err(RegisterError::Empty { what, when: "" });
         }
     }
+    if let Some(value) = opts.iterations
+        && value > opts.method.max_iterations()
+    {
+        return Err(RegisterError::TooManyIterations {
+            method: opts.method,
+            value,
+            max: opts.method.max_iterations(),
+        });
+    }
     let diameter = approximate_diameter(model)?;
     check_units(diameter, target)?;
     let voxel_size = match opts.voxel_size {
@@ -105,6 +118,13 @@ fn prepare_method_clouds(
         None => VOXEL_FRACTION_OF_DIAMETER * diameter,
     };
     positive("voxel_size", voxel_size)?;
+    if voxel_size > MAX_VOXEL_FRACTION_OF_DIAMETER * diameter {
+        return Err(RegisterError::VoxelTooCoarse {
+            voxel: voxel_size,
+            diameter,
+            max_fraction: MAX_VOXEL_FRACTION_OF_DIAMETER,
+        });
+    }
     if let Some(d) = opts.max_correspondence_distance {
         positive("max_correspondence_distance", d)?;
     }

@@ -163,6 +163,32 @@ fn unavailable_methods_and_bad_inputs_are_errors() {
             ..
         })
     ));
+    // A voxel of half the model's diameter would leave a handful of points.
+    let coarse = RegisterOptions {
+        voxel_size: Some(40.0),
+        ..o
+    };
+    let err = register(&cloud, &cloud, &coarse).unwrap_err();
+    assert!(
+        matches!(err, RegisterError::VoxelTooCoarse { voxel: 40.0, .. }),
+        "{err:?}"
+    );
+    // An iteration count past the method's bound is refused before any work, naming both.
+    for (method, value) in [(Method::IcpMultistart, 10_001), (Method::Ransac, 1 << 40)] {
+        let bad = RegisterOptions {
+            method,
+            iterations: Some(value),
+            voxel_size: Some(0.5),
+            ..o
+        };
+        let err = register(&cloud, &cloud, &bad).unwrap_err();
+        assert!(
+            matches!(err, RegisterError::TooManyIterations { method: m, value: v, max }
+                if m == method && v == value && max == method.max_iterations()),
+            "{err:?}"
+        );
+        assert!(err.to_string().contains(method.name()), "{err}");
+    }
 }
 
 #[test]

@@ -104,6 +104,17 @@ impl PairSource for KeepFirst<'_> {
 /// Runs `realreg synth`; `clock` returns seconds.
 pub fn run(args: &SynthArgs, clock: &mut dyn FnMut() -> f64) -> Result<SynthSummary, SynthError> {
     super::check(args.count > 0, "count", "must be at least 1")?;
+    if let Some(png) = &args.png {
+        // It is written over: a name without `.png` is more likely a mistyped input file.
+        let is_png = png
+            .extension()
+            .is_some_and(|e| e.eq_ignore_ascii_case("png"));
+        super::check(
+            is_png,
+            "png",
+            format!("{} does not end in .png", png.display()),
+        )?;
+    }
     if let Some(dir) = args.png.as_deref().and_then(Path::parent) {
         let missing = !dir.as_os_str().is_empty() && !dir.is_dir();
         super::check(
@@ -214,6 +225,17 @@ mod tests {
             ..args
         };
         assert!(matches!(run(&bad, &mut || 0.0), Err(SynthError::Corpus(_))));
+        // --png is written over: a name that is not a .png is refused, the file untouched.
+        let mesh = std::env::temp_dir().join(format!("realreg-synth-{}.ply", std::process::id()));
+        std::fs::write(&mesh, b"ply").unwrap();
+        let wrong = SynthArgs {
+            png: Some(mesh.clone()),
+            ..bad
+        };
+        let err = run(&wrong, &mut || 0.0).unwrap_err().to_string();
+        assert!(err.contains("does not end in .png"), "{err}");
+        assert_eq!(std::fs::read(&mesh).unwrap(), b"ply");
+        let _ = std::fs::remove_file(&mesh);
         assert!("depth".parse::<Protocol>().is_err());
     }
 }

@@ -56,9 +56,7 @@ fn invalid(path: &Path, message: impl ToString) -> CheckpointError {
 }
 
 fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), CheckpointError> {
-    let tmp: PathBuf = path.with_extension("tmp");
-    std::fs::write(&tmp, bytes).map_err(io(path))?;
-    std::fs::rename(&tmp, path).map_err(io(path))
+    crate::io::write_atomic(path, bytes).map_err(io(path))
 }
 
 impl Checkpoint {

@@ -112,7 +112,11 @@ pub fn register_error(e: crate::register::RegisterError) -> WebError {
     use crate::register::RegisterError as E;
     let code = match &e {
         E::MethodUnavailable { .. } => Code::MethodUnavailable,
-        E::Empty { .. } | E::BadOption { .. } | E::UnitMismatch { .. } => Code::InvalidInput,
+        E::Empty { .. }
+        | E::BadOption { .. }
+        | E::TooManyIterations { .. }
+        | E::VoxelTooCoarse { .. }
+        | E::UnitMismatch { .. } => Code::InvalidInput,
         E::Prep { source, .. } => match source {
             crate::prep::PrepError::NonFinite { .. }
             | crate::prep::PrepError::Empty { .. }
@@ -123,7 +127,19 @@ pub fn register_error(e: crate::register::RegisterError) -> WebError {
         E::Net { source, .. } => net_code(source),
         _ => Code::RegistrationFailed,
     };
-    WebError::new(code, e.to_string())
+    // The option as JS spells it.
+    let message = match &e {
+        E::BadOption { name, value } => {
+            let js = match *name {
+                "voxel_size" => "voxelSize",
+                "max_correspondence_distance" => "maxCorrespondenceDistance",
+                other => other,
+            };
+            format!("{js} is {value}; it must be finite and positive")
+        }
+        _ => e.to_string(),
+    };
+    WebError::new(code, message)
 }
 
 #[cfg(feature = "net")]
@@ -139,7 +155,7 @@ fn net_code(e: &crate::net::NetError) -> Code {
 
 #[cfg(feature = "net")]
 pub fn net_error(e: crate::net::NetError) -> WebError {
-    WebError::new(net_code(&e), format!("bpnet: {e}"))
+    WebError::new(net_code(&e), format!("network: {e}"))
 }
 
 #[cfg(feature = "net")]

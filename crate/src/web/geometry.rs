@@ -47,6 +47,10 @@ pub fn depth_to_points_with(
 
 /// `count` area-weighted surface samples of a mesh (seeded), with their face normals:
 /// `{ points, normals }`, xyz interleaved. A mesh without area gives its vertices (no normals).
+/// The most surface samples one call draws (`sampleSurface`, fine-tuning's
+/// `surfaceSamples`): about 140 MB of points and normals.
+pub const MAX_SURFACE_SAMPLES: usize = 5_000_000;
+
 #[wasm_bindgen(js_name = sampleSurface)]
 pub fn sample_surface(
     vertices: &[f32],
@@ -58,10 +62,11 @@ pub fn sample_surface(
     if mesh.vertices.is_empty() {
         return Err(WebError::invalid("mesh has no vertices").into());
     }
-    if count == 0 || count > 5_000_000 {
-        return Err(
-            WebError::invalid(format!("count is {count}; it must be in 1..=5000000")).into(),
-        );
+    if count == 0 || count > MAX_SURFACE_SAMPLES {
+        return Err(WebError::invalid(format!(
+            "count is {count}; it must be in 1..={MAX_SURFACE_SAMPLES}"
+        ))
+        .into());
     }
     let mut c = crate::render::sample_surface(&mesh, count, seed);
     if c.is_empty() {

@@ -22,10 +22,9 @@ pub fn depth_image(depth: &[u16], width: usize, height: usize) -> WebResult<Dept
 pub fn mask_of(mask: Option<Vec<u8>>, width: usize, height: usize) -> WebResult<Option<Mask>> {
     match mask {
         None => Ok(None),
-        Some(m) if m.len() != width * height => Err(WebError::invalid(format!(
-            "mask has {} bytes for a {width}×{height} image (expected {})",
+        Some(m) if width.checked_mul(height) != Some(m.len()) => Err(WebError::invalid(format!(
+            "mask has {} bytes for a {width}×{height} image",
             m.len(),
-            width * height
         ))),
         Some(m) => Ok(Some(Mask {
             width,

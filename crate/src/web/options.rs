@@ -16,14 +16,20 @@ pub const MAX_NET_POINTS: usize = crate::net::config::MAX_INPUT_POINTS;
 #[cfg(not(feature = "net"))]
 pub const MAX_NET_POINTS: usize = 4096;
 
-/// [`WebError`] (INVALID_INPUT) naming the first option above [`MAX_NET_POINTS`].
-pub fn at_most_net_points(options: &[(&str, Option<usize>)]) -> Result<(), WebError> {
+/// The fewest points per cloud the network takes from JS
+/// ([`crate::net::config::MIN_INPUT_POINTS`]).
+pub const MIN_NET_POINTS: usize = 3;
+
+/// [`WebError`] (INVALID_INPUT) naming the first option outside [`MIN_NET_POINTS`] to
+/// [`MAX_NET_POINTS`], and its value.
+pub fn net_points_in_range(options: &[(&str, Option<usize>)]) -> Result<(), WebError> {
+    let range = MIN_NET_POINTS..=MAX_NET_POINTS;
     match options
         .iter()
-        .find(|(_, v)| v.is_some_and(|v| v > MAX_NET_POINTS))
+        .find_map(|(name, v)| v.filter(|v| !range.contains(v)).map(|v| (name, v)))
     {
-        Some((name, _)) => Err(WebError::invalid(format!(
-            "{name} must be at most {MAX_NET_POINTS}"
+        Some((name, v)) => Err(WebError::invalid(format!(
+            "{name} must be {MIN_NET_POINTS} to {MAX_NET_POINTS} (found {v})"
         ))),
         None => Ok(()),
     }
@@ -70,8 +76,17 @@ pub fn parse_required<T: for<'de> Deserialize<'de>>(value: JsValue, what: &str) 
             )));
         }
     }
-    serde_wasm_bindgen::from_value(value)
-        .map_err(|e| WebError::invalid(format!("{what} options: {e}")))
+    // serde-wasm-bindgen's own errors do not say which field they are about: the path does.
+    serde_path_to_error::deserialize(serde_wasm_bindgen::Deserializer::from(value)).map_err(|e| {
+        let path = e.path().to_string();
+        // Its Display is a JS Error's: "Error: invalid type …".
+        let inner = e.into_inner().to_string();
+        let inner = inner.strip_prefix("Error: ").unwrap_or(&inner);
+        match path.as_str() {
+            "" | "." => WebError::invalid(format!("{what} options: {inner}")),
+            _ => WebError::invalid(format!("{what} options: {path}: {inner}")),
+        }
+    })
 }
 
 /// The field names serde's derive gives a struct (after renaming), read by asking the
@@ -187,7 +202,7 @@ pub struct RegisterOpts {
 }
 
 /// The most draws of the network input one registration may ask for.
-pub const MAX_DRAWS: usize = 16;
+pub const MAX_DRAWS: usize = crate::prep::MAX_DRAWS;
 
 impl RegisterOpts {
     /// The method; `default` when none is given.

@@ -9,7 +9,7 @@ use super::convert::{self, Obj, points};
 use super::engine;
 use super::error::{Code, WebError};
 use super::image::mesh_of;
-use super::options::{self, MAX_NET_POINTS, at_most_net_points};
+use super::options::{self, MAX_NET_POINTS, net_points_in_range};
 use super::types::{RawRegisterOptions, RawTrainOptions};
 use super::wasm_job::WasmJob;
 use super::wasm_trainer::WasmTrainer;
@@ -124,7 +124,7 @@ impl WasmRegistrar {
         let init = init
             .map(|m| convert::pose(&m, "initCameraFromModel"))
             .transpose()?;
-        at_most_net_points(&[("numSource", o.num_source), ("numTarget", o.num_target)])?;
+        net_points_in_range(&[("numSource", o.num_source), ("numTarget", o.num_target)])?;
         let draws = options::draws(o.draws)?;
         let opts = crate::register::RegisterOptions {
             method,
@@ -168,6 +168,8 @@ impl WasmRegistrar {
                     .into());
                 }
             }
+            net.check_async_device(&engine.device)
+                .map_err(super::error::net_error)?;
             // The score map read back, Sinkhorn (or the softmax) on the host: the inference
             // path of `Bpnet::predict`.
             let input = net.pair_input(&s, &t, &engine.device);
@@ -198,11 +200,7 @@ impl WasmRegistrar {
         options: RawTrainOptions,
     ) -> Result<WasmTrainer, JsValue> {
         let o: options::TrainOpts = options::parse(options.into(), "trainer")?;
-        at_most_net_points(&[
-            ("numSource", o.num_source),
-            ("numTarget", o.num_target),
-            ("batch", Some(o.batch)),
-        ])?;
+        net_points_in_range(&[("numSource", o.num_source), ("numTarget", o.num_target)])?;
         let mesh = mesh_of(vertices, triangles)?;
         let job = train::TrainJob::new(self.engine.clone(), mesh, o)?;
         Ok(WasmTrainer::new(job))

@@ -21,7 +21,8 @@ fn strings(values: impl IntoIterator<Item = &'static str>) -> JsValue {
 }
 
 /// `{ errorCodes, methods, refinements, options: { register, train, depthToPoints,
-/// visibleMask }, limits: { maxNetPoints, modelSamples, lowConfidence } }`: the names as the
+/// visibleMask }, limits: { maxNetPoints, modelSamples, maxSurfaceSamples, lowConfidence } }`:
+/// the names as the
 /// core parses them (camelCase keys).
 #[wasm_bindgen(js_name = boundarySchema)]
 pub fn boundary_schema() -> JsValue {
@@ -43,6 +44,10 @@ pub fn boundary_schema() -> JsValue {
     let limits = Obj::new()
         .set("maxNetPoints", super::options::MAX_NET_POINTS as f64)
         .set("modelSamples", crate::register::MODEL_SAMPLES as f64)
+        .set(
+            "maxSurfaceSamples",
+            super::geometry::MAX_SURFACE_SAMPLES as f64,
+        )
         .set("lowConfidence", crate::register::LOW_CONFIDENCE as f64)
         .done();
     Obj::new()

@@ -37,6 +37,42 @@ fn train_error(e: TrainError) -> WebError {
     WebError::new(code, format!("fine-tuning: {e}"))
 }
 
+/// The most pairs per fine-tuning step: batch × points bounds the memory of a step (at 64
+/// pairs of the bundled 256 points, DGCNN's largest activation is about 84 MB).
+pub const MAX_BATCH: usize = 64;
+
+/// The trainer's options, each error naming the option (as JS spells it) and its value.
+fn check_options(o: &TrainOpts) -> WebResult<()> {
+    if o.iters == 0 {
+        return Err(WebError::invalid("iters must be at least 1 (found 0)"));
+    }
+    if !(1..=MAX_BATCH).contains(&o.batch) {
+        return Err(WebError::invalid(format!(
+            "batch must be 1 to {MAX_BATCH} (found {})",
+            o.batch
+        )));
+    }
+    if !(o.learning_rate.is_finite() && o.learning_rate > 0.0) {
+        return Err(WebError::invalid(format!(
+            "learningRate must be a finite number above 0 (found {})",
+            o.learning_rate
+        )));
+    }
+    if !(o.weight_decay.is_finite() && o.weight_decay >= 0.0) {
+        return Err(WebError::invalid(format!(
+            "weightDecay must be a finite number, 0 or above (found {})",
+            o.weight_decay
+        )));
+    }
+    let max = super::geometry::MAX_SURFACE_SAMPLES;
+    if let Some(n) = o.surface_samples.filter(|n| !(1..=max).contains(n)) {
+        return Err(WebError::invalid(format!(
+            "surfaceSamples must be 1 to {max} (found {n})"
+        )));
+    }
+    Ok(())
+}
+
 /// The device the steps run on (see the module docs).
 fn train_device(engine: &Engine) -> burn::tensor::Device {
     engine.device.clone()
@@ -44,9 +80,7 @@ fn train_device(engine: &Engine) -> burn::tensor::Device {
 
 impl TrainJob {
     pub fn new(engine: Rc<Engine>, mesh: Mesh, o: TrainOpts) -> WebResult<TrainJob> {
-        if o.iters == 0 || o.batch == 0 {
-            return Err(WebError::invalid("iters and batch must be at least 1"));
-        }
+        check_options(&o)?;
         if mesh.triangles.is_empty() {
             return Err(WebError::invalid(
                 "fine-tuning renders the mesh: it needs triangles (a point cloud cannot be rendered)",
@@ -76,6 +110,19 @@ impl TrainJob {
             loss: crate::train::Loss::Nll,
         };
         let device = train_device(&engine).autodiff();
+        if let Some(net) = engine.net().filter(|_| !o.from_scratch) {
+            let head = match (&net.config().prnet, &net.config().idam) {
+                (Some(_), _) => Some("PRNet"),
+                (_, Some(_)) => Some("IDAM"),
+                _ => None,
+            };
+            if let Some(head) = head {
+                return Err(WebError::invalid(format!(
+                    "fine-tuning trains BPNet (and DCP) weights with the NLL loss; the loaded \
+                     weights have {head}'s head: load BPNet weights, or pass fromScratch: true"
+                )));
+            }
+        }
         let (trainer, started_from) = match engine.weights_bytes() {
             Some(bytes) if !o.from_scratch => {
                 // Loaded onto the autodiff device from the file (as a checkpoint resumes), so
@@ -178,8 +225,22 @@ impl TrainJob {
         notes
     }
 
-    /// Makes the fine-tuned network (already on the registrar's device) the registrar's.
+    /// Makes the fine-tuned network (already on the registrar's device) the registrar's,
+    /// unless a parameter is not a finite number (a learning rate too large for the data):
+    /// then the registrar keeps the weights it had.
     fn install(&self, net: crate::net::Bpnet, bytes: &[u8]) -> WebResult<()> {
+        // Read back from the file's bytes on the CPU device, so WebGPU needs no readback.
+        let (host, _) = weights::from_bytes(bytes, None, &crate::net::cpu())
+            .map_err(super::error::weights_error)?;
+        let values = crate::net::average::tensors(&host)
+            .map_err(|e| WebError::new(Code::Internal, format!("fine-tuning: {e}")))?;
+        if values.iter().flat_map(|(v, _)| v).any(|x| !x.is_finite()) {
+            return Err(WebError::new(
+                Code::TrainingFailed,
+                "fine-tuning: the tuned weights hold values that are not finite numbers (the \
+                 learning rate is too large for this data); the registrar keeps its weights",
+            ));
+        }
         let (header, _) = weights::read_header(bytes).map_err(super::error::weights_error)?;
         self.engine.set_net(net, header, bytes.to_vec());
         Ok(())

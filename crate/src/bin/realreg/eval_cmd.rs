@@ -139,6 +139,47 @@ impl MethodArgs {
         s
     }
 
+    /// Checks what can be checked before the evaluation runs, so a mistake costs no run:
+    /// the flags of the learned methods (refused with a classical one), the weights file
+    /// (loaded once), `--points`, `--draws`, and that the output files' folders exist.
+    fn check(&self, outputs: &[Option<&std::path::Path>]) -> Result<(), String> {
+        realreg::register::cli::check_draws(self.draws)?;
+        let method = self.method()?;
+        if !method.is_learned() {
+            let given = [
+                (self.weights.is_some(), "--weights"),
+                (self.points.is_some(), "--points"),
+                (self.selection.is_some(), "--selection"),
+                (self.draws > 1, "--draws"),
+            ];
+            if let Some((_, flag)) = given.iter().find(|(set, _)| *set) {
+                return Err(format!(
+                    "{flag} applies to the learned methods (bpnet, dcp, prnet, idam, idam-m), \
+                     not {method}"
+                ));
+            }
+        }
+        if let Some((net, _)) = self.load_net()? {
+            realreg::register::cli::net_input(net.config().input, self.points()?)?;
+        }
+        for p in outputs
+            .iter()
+            .flatten()
+            .chain([&self.json.as_deref()].into_iter().flatten())
+        {
+            if let Some(dir) = p.parent().filter(|d| !d.as_os_str().is_empty())
+                && !dir.is_dir()
+            {
+                return Err(format!(
+                    "cannot write {}: the folder {} does not exist",
+                    p.display(),
+                    dir.display()
+                ));
+            }
+        }
+        Ok(())
+    }
+
     fn write_json(&self, v: &serde_json::Value) -> Result<(), String> {
         if let Some(p) = &self.json {
             let text = serde_json::to_string_pretty(v).map_err(|e| e.to_string())?;
@@ -183,6 +224,13 @@ pub fn eval(cmd: &EvalCommand) -> Result<bool, String> {
 }
 
 fn bop(a: &EvalBopArgs) -> Result<bool, String> {
+    a.m.check(&[a.csv.as_deref()])?;
+    if a.paper_filter && !(0.0..=1.0).contains(&a.min_visib) {
+        return Err(format!(
+            "--min-visib {}: a visible fraction, 0 to 1",
+            a.min_visib
+        ));
+    }
     let cfg = BopEvalConfig {
         root: a.root.clone(),
         scene: a.scene,
@@ -204,6 +252,36 @@ fn bop(a: &EvalBopArgs) -> Result<bool, String> {
     let mut bar = Progress::new("eval bop", 0);
     let e = eval_bop(&cfg, &mut |done, total| bar.update(done, total, ""))?;
     bar.finish();
+    if e.instances.is_empty() {
+        let f = &e.filters;
+        return Err(format!(
+            "no instance to evaluate: {} annotated instances match --scene/--im/--obj ({} \
+             annotated images have no depth file){}",
+            f.annotated,
+            f.images_without_depth,
+            if a.paper_filter {
+                format!(
+                    ", the paper filter removed {} by visibility and {} by target points",
+                    f.removed_visib_fract, f.removed_target_points
+                )
+            } else {
+                String::new()
+            }
+        ));
+    }
+    if let Some(err) = e
+        .instances
+        .iter()
+        .map(|i| i.error.as_ref())
+        .collect::<Option<Vec<_>>>()
+    {
+        // Every instance failed: a setup problem (e.g. no depth image), not a result.
+        return Err(format!(
+            "every instance failed ({}); the first: {}",
+            err.len(),
+            err[0]
+        ));
+    }
     print!("{}", bop_table(&e));
     if a.paper_filter {
         let f = &e.filters;
@@ -308,6 +386,10 @@ fn run_pairs(m: &MethodArgs, pairs: &[TrainingPair], title: &str) -> Result<Pair
 }
 
 fn render(a: &EvalRenderArgs) -> Result<bool, String> {
+    if a.count == 0 {
+        return Err("--count must be at least 1".to_owned());
+    }
+    a.m.check(&[])?;
     let corpus = Corpus::from_split(&a.data, &a.split).map_err(|e| e.to_string())?;
     let (corpus, _) = corpus.skip_broken().map_err(|e| e.to_string())?;
     // Observations as dense as the reference's training input; every method prepares them
@@ -351,6 +433,10 @@ fn modelnet(a: &EvalModelnetArgs) -> Result<bool, String> {
         "full" => RotationRange::Full,
         r => return Err(format!("--range {r:?}: expected 45 or full")),
     };
+    if a.count == 0 {
+        return Err("--count must be at least 1".to_owned());
+    }
+    a.m.check(&[])?;
     let cfg = ModelNetConfig {
         rotation,
         seed: a.m.seed,

@@ -186,6 +186,15 @@ fn bop_check(args: &BopCheckArgs) -> Result<bool, String> {
             args.data.display()
         ));
     }
+    if args.surface_samples == 0 {
+        return Err("--surface-samples must be at least 1".to_owned());
+    }
+    if !(args.max_median_mm.is_finite() && args.max_median_mm > 0.0) {
+        return Err(format!(
+            "--max-median-mm {}: must be a finite number above 0",
+            args.max_median_mm
+        ));
+    }
     let dataset = BopDataset::new(&args.data);
     let options = GtCheckOptions {
         surface_samples: args.surface_samples,

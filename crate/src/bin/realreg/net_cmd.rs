@@ -249,11 +249,7 @@ impl RecipeArgs {
         let points = self.points.as_deref().unwrap_or(&DEFAULT_POINTS);
         let [n, m] = <[usize; 2]>::try_from(points)
             .map_err(|_| "--points takes two counts, source,target (e.g. 1024,768)".to_owned())?;
-        if n < 16 || m < 16 {
-            return Err(format!(
-                "--points {n},{m}: each cloud needs at least 16 points"
-            ));
-        }
+        realreg::register::cli::check_points(n, m)?;
         let reference = PairConfig::default();
         let scale = (reference.num_source as f32 / n as f32).sqrt();
         let voxel = self.voxel.unwrap_or(reference.voxel_size * scale);
@@ -705,6 +701,16 @@ pub fn bench_net(args: &BenchNetArgs) -> Result<bool, String> {
     }
     if let Some(a) = args.sinkhorn_absorb {
         config.sinkhorn.absorb_every = a.max(1);
+    }
+    // The k-NN graph needs k + 1 points; weight files hold inputs to MAX_INPUT_POINTS.
+    let (min, max) = (config.k + 1, realreg::net::config::MAX_INPUT_POINTS);
+    for (flag, n) in [("--source", args.source), ("--target", args.target)] {
+        if !(min..=max).contains(&n) {
+            return Err(format!(
+                "{flag} {n}: takes {min} to {max} points (this network's k-NN graph has k = {})",
+                config.k
+            ));
+        }
     }
     let start = Instant::now();
     let b = bench_forward(&config, args.source, args.target, args.repeat, &mut || {

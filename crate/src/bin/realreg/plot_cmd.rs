@@ -210,14 +210,18 @@ pub fn plot_curves(c: &Curves, out: &Path, title: &str, size: (u32, u32)) -> Res
     // Both backends lay text out with the font (the SVG names it, the PNG draws it).
     plotters::style::register_font("sans-serif", FontStyle::Normal, FONT)
         .map_err(|_| "the bundled font does not load".to_string())?;
-    match ext.as_deref() {
+    let drawn = match ext.as_deref() {
         Some("png") => draw(BitMapBackend::new(out, size).into_drawing_area(), c, title),
         Some("svg") => draw(SVGBackend::new(out, size).into_drawing_area(), c, title),
-        _ => Err(format!(
-            "--out {}: expected a .png or .svg file name",
-            out.display()
-        )),
-    }
+        _ => {
+            return Err(format!(
+                "--out {}: expected a .png or .svg file name",
+                out.display()
+            ));
+        }
+    };
+    // The backends' errors do not name the file they could not write.
+    drawn.map_err(|e| format!("cannot write {}: {e}", out.display()))
 }
 
 pub fn plot(a: &PlotArgs) -> Result<bool, String> {

@@ -67,7 +67,7 @@ pub struct RegisterCliArgs {
     /// Where the camera is in the target's frame: origin | unknown | X,Y,Z (default: origin
     /// for depth and BOP targets, unknown for cloud files). The refinement fits the model's
     /// side that faces it.
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     viewpoint: Option<String>,
     /// Independent subsamplings of a learned method's input; every draw's poses are
     /// hypotheses of `--refine icp-flips` (multi-hypothesis inference).
@@ -83,19 +83,19 @@ pub struct RegisterCliArgs {
     #[arg(long, default_value = "icp")]
     verify: String,
     /// Voxel size (model units; default 0.03 × model diameter).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     voxel: Option<f32>,
     /// Correspondence distance (model units; default from the voxel size).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     max_corr: Option<f32>,
     /// Iteration cap of the method.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     iters: Option<usize>,
     /// Seed (surface sampling, randomised methods).
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, default_value_t = 0, allow_negative_numbers = true)]
     seed: u64,
     /// Time this many registrations and report the medians.
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = 1, allow_negative_numbers = true)]
     repeat: usize,
     /// Print the JSON report (one line).
     #[arg(long)]
@@ -124,7 +124,16 @@ pub fn register(args: &RegisterCliArgs) -> Result<bool, String> {
     };
     let model = match (&args.model, &target) {
         (Some(m), _) => m.clone(),
-        (None, TargetSource::Bop { root, obj, .. }) => BopDataset::new(root).model_path(*obj),
+        (None, TargetSource::Bop { root, obj, .. }) => {
+            let path = BopDataset::new(root).model_path(*obj);
+            if !path.is_file() {
+                return Err(format!(
+                    "--bop: the dataset has no model of object {obj} ({} is missing); give --model",
+                    path.display()
+                ));
+            }
+            path
+        }
         (None, _) => return Err("--model is needed unless --bop names the dataset".to_owned()),
     };
     let lib_args = RegisterArgs {

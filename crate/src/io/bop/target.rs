@@ -41,9 +41,15 @@ pub fn load_bop_target(
         .iter()
         .enumerate()
         .find(|(_, o)| o.obj_id == obj_id)
-        .ok_or_else(|| BopError::Missing {
-            path: scene.dir.join("scene_gt.json"),
-            what: format!("object {obj_id} in image {im_id}"),
+        .ok_or_else(|| {
+            let shown: Vec<String> = image.objects.iter().map(|o| o.obj_id.to_string()).collect();
+            BopError::Missing {
+                path: scene.dir.join("scene_gt.json"),
+                what: format!(
+                    "object {obj_id} in image {im_id} (it shows objects {})",
+                    shown.join(", ")
+                ),
+            }
         })?;
     let depth = scene.load_depth(im_id)?;
     let (mask, mask_source) = scene.visible_mask(im_id, gt_idx, &depth, mesh)?;

@@ -1,6 +1,6 @@
-//! `realreg register` on a BOP frame: the model defaults to the dataset's own mesh, and the
-//! refusals (no model and no dataset, an object the dataset has no mesh for) name what is
-//! wrong.
+//! The command line on bad input: each refusal exits non-zero with a message naming the flag,
+//! the file or the value that is wrong, before any long work; and `register --bop` takes the
+//! dataset's own mesh when `--model` is left out.
 
 #[allow(dead_code)] // train_command is for the train tests
 mod test_support;
@@ -9,12 +9,26 @@ use std::process::{Command, Output};
 
 use test_support::data_dir;
 
-fn register(args: &[&str]) -> Output {
+fn realreg(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_realreg"))
-        .arg("register")
         .args(args)
         .output()
         .unwrap()
+}
+
+fn register(args: &[&str]) -> Output {
+    realreg(&[&["register"][..], args].concat())
+}
+
+/// Runs `realreg args`, expects a failure whose stderr matches every one of `needles`.
+#[track_caller]
+fn refused(args: &[&str], needles: &[&str]) {
+    let out = realreg(args);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "{args:?} succeeded: {err}");
+    for n in needles {
+        assert!(err.contains(n), "{args:?}: {err:?} does not say {n:?}");
+    }
 }
 
 /// The ground-truth pose of object 5 (the can) in scene 2, image 3 of the LM-O sample, as a
@@ -88,5 +102,65 @@ fn a_bop_target_without_model_uses_the_datasets_mesh() {
     let out = register(&["--target", "x.ply", "--method", "icp"]);
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success() && err.contains("--model"), "{err}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn eval_refuses_what_would_give_an_empty_or_meaningless_table() {
+    let dir = std::env::temp_dir().join(format!("realreg-eval-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let root = data_dir().join("bop_lmo_sample");
+    let bop = ["eval", "bop", "--root", root.to_str().unwrap()];
+    // No instance of object 2: an error, not an empty table with AR 0.
+    refused(
+        &[&bop[..], &["--method", "icp", "--obj", "2"]].concat(),
+        &["no instance to evaluate"],
+    );
+    // A broken weights file is found before the evaluation, once.
+    let broken = dir.join("broken.rrw");
+    let weights = std::fs::read(
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("weights/bpnet-small.rrw"),
+    )
+    .unwrap();
+    std::fs::write(&broken, &weights[..weights.len() / 2]).unwrap();
+    let w = broken.to_str().unwrap();
+    refused(
+        &[
+            &bop[..],
+            &["--method", "bpnet", "--obj", "5", "--weights", w],
+        ]
+        .concat(),
+        &["truncated"],
+    );
+    // An output folder that does not exist is found before the evaluation.
+    refused(
+        &[
+            &bop[..],
+            &[
+                "--method",
+                "icp",
+                "--obj",
+                "5",
+                "--json",
+                "/nonexistent/x.json",
+            ],
+        ]
+        .concat(),
+        &["/nonexistent", "does not exist"],
+    );
+    let data = data_dir();
+    refused(
+        &[
+            "eval",
+            "render",
+            "--count",
+            "0",
+            "--method",
+            "icp",
+            "--data",
+            data.to_str().unwrap(),
+        ],
+        &["--count must be at least 1"],
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }

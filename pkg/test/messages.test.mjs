@@ -1,0 +1,67 @@
+// Bad option values: each error is INVALID_INPUT (or TRAINING_FAILED) and names the option
+// and the value, so a caller can fix the call from the message alone; nothing is changed by
+// a refused call (the registrar keeps its weights and keeps working).
+import { test } from "node:test";
+import assert from "node:assert/strict";
+import { Registrar, depthToPoints, sampleSurface, limits } from "realreg";
+import { lmoObject, expectCode } from "./lmo.mjs";
+
+const o = lmoObject(5);
+const reg = await Registrar.create();
+const icp = { method: "icp", refine: "none", initCameraFromModel: o.gtPose, voxelSize: 6 };
+
+test("register: type errors name the option", async () => {
+  await expectCode(reg.register(o.mesh, o.points, { ...icp, voxelSize: "6" }), "INVALID_INPUT", /voxelSize: invalid type: string "6"/);
+  await expectCode(reg.register(o.mesh, o.points, { ...icp, iterations: 0.5 }), "INVALID_INPUT", /iterations: /);
+  await expectCode(reg.register(o.mesh, o.points, { ...icp, method: "bpnet", numSource: 1.5 }), "INVALID_INPUT", /numSource: /);
+});
+
+test("register: counts out of range name the option and the bound", async () => {
+  await expectCode(reg.register(o.mesh, o.points, { ...icp, method: "bpnet", numSource: 2 }), "INVALID_INPUT", /numSource must be 3 to 4096 \(found 2\)/);
+  await expectCode(reg.register(o.mesh, o.points, { ...icp, method: "bpnet", numTarget: 5000 }), "INVALID_INPUT", /numTarget must be 3 to 4096 \(found 5000\)/);
+  await expectCode(
+    reg.register(o.mesh, o.points, { method: "icp-multistart", iterations: 1e9 }),
+    "INVALID_INPUT",
+    /iterations is 1000000000; icp-multistart takes at most 10000/,
+  );
+  for (const modelSamples of [0, -1, 1.5, NaN, limits().maxSurfaceSamples + 1])
+    await expectCode(reg.register(o.mesh, o.points, { ...icp, modelSamples }), "INVALID_INPUT", /modelSamples must be an integer from 1 to 5000000/);
+  // The same registration with good values still works.
+  const r = await reg.register(o.mesh, o.points, icp);
+  assert.ok(r.fitness > 0.5);
+});
+
+test("sampleSurface and depthToPoints name the argument", async () => {
+  for (const count of [0, 2.5, 1e9]) await expectCode(() => sampleSurface(o.mesh, count), "INVALID_INPUT", /count must be an integer from 1/);
+  for (const seed of [NaN, Infinity, -1, "x"]) await expectCode(() => sampleSurface(o.mesh, 10, seed), "INVALID_INPUT", /seed must be a non-negative integer/);
+  await expectCode(() => sampleSurface({ kind: "mesh" }, 10), "INVALID_INPUT", /mesh must be what loadMesh returns/);
+  const depth = { width: 4, height: 2, data: new Uint16Array(8).fill(1000) };
+  const K = [500, 0, 2, 0, 500, 1, 0, 0, 1];
+  await expectCode(() => depthToPoints(depth, { K, erodeMaskPx: -1 }), "INVALID_INPUT", /erodeMaskPx: /);
+  // A mask that says it is 2×4 for a 4×2 image is refused even though its length matches.
+  const transposed = { width: 2, height: 4, data: new Uint8Array(8).fill(1) };
+  await expectCode(() => depthToPoints(depth, { K, mask: transposed }), "INVALID_INPUT", /mask is 2×4 but the depth image is 4×2/);
+  assert.equal(depthToPoints(depth, { K, mask: { width: 4, height: 2, data: new Uint8Array(8).fill(1) } }).length, 24);
+  // A size whose pixel count overflows 32 bits is refused, not wrapped to an empty image.
+  await expectCode(() => depthToPoints(new Uint16Array(0), { K, width: 65536, height: 65536 }), "INVALID_INPUT", /65536×65536 but holds 0 values/);
+});
+
+test("trainer: numbers out of range name the option; the weights stay", async () => {
+  const crc = reg.weights.crc32;
+  const small = { mesh: o.mesh, iters: 1, numSource: 64, numTarget: 48, surfaceSamples: 512, batch: 1 };
+  const cases = [
+    [{ learningRate: Infinity }, /learningRate must be a finite number above 0 \(found inf\)/],
+    [{ learningRate: 0 }, /learningRate must be a finite number above 0 \(found 0\)/],
+    [{ weightDecay: -1 }, /weightDecay must be a finite number, 0 or above \(found -1\)/],
+    [{ batch: 65 }, /batch must be 1 to 64 \(found 65\)/],
+    [{ surfaceSamples: 1e9 }, /surfaceSamples must be 1 to 5000000 \(found 1000000000\)/],
+    [{ numSource: 2 }, /numSource must be 3 to 4096 \(found 2\)/],
+  ];
+  for (const [bad, re] of cases) await expectCode(reg.trainer({ ...small, ...bad }), "INVALID_INPUT", re);
+  // A learning rate past f32's range (finite as a JS number) turns the first Adam step's
+  // weights into non-numbers: refused at the end, and the registrar keeps its weights.
+  await expectCode(reg.trainer({ ...small, learningRate: 1e39 }), "TRAINING_FAILED", /not finite numbers/);
+  assert.equal(reg.weights.crc32, crc);
+  const r = await reg.register(o.mesh, o.points, icp);
+  assert.ok(r.fitness > 0.5);
+});
