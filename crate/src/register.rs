@@ -114,9 +114,9 @@ pub enum RegisterError {
         diameter: f32,
         max_fraction: f32,
     },
-    /// [`RegisterOptions::iterations`] above [`Method::max_iterations`].
-    #[error("iterations is {value}; {method} takes at most {max}")]
-    TooManyIterations {
+    /// [`RegisterOptions::iterations`] of 0 or above [`Method::max_iterations`].
+    #[error("iterations is {value}; {method} takes 1 to {max}")]
+    IterationsOutOfRange {
         method: Method,
         value: usize,
         max: usize,

@@ -162,5 +162,19 @@ fn eval_refuses_what_would_give_an_empty_or_meaningless_table() {
         ],
         &["--count must be at least 1"],
     );
+    // The default data folder is relative to the current one: a wrong one is named as such.
+    refused(
+        &[
+            "eval",
+            "render",
+            "--count",
+            "1",
+            "--method",
+            "icp",
+            "--data",
+            "/nonexistent/data",
+        ],
+        &["--data /nonexistent/data: no such folder"],
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -22,7 +22,7 @@ test("register: counts out of range name the option and the bound", async () => 
   await expectCode(
     reg.register(o.mesh, o.points, { method: "icp-multistart", iterations: 1e9 }),
     "INVALID_INPUT",
-    /iterations is 1000000000; icp-multistart takes at most 10000/,
+    /iterations is 1000000000; icp-multistart takes 1 to 10000/,
   );
   for (const modelSamples of [0, -1, 1.5, NaN, limits().maxSurfaceSamples + 1])
     await expectCode(reg.register(o.mesh, o.points, { ...icp, modelSamples }), "INVALID_INPUT", /modelSamples must be an integer from 1 to 5000000/);

@@ -173,8 +173,8 @@ fn cli_error(e: RegisterError) -> String {
             };
             format!("{flag} is {value}; it must be finite and positive")
         }
-        RegisterError::TooManyIterations { method, value, max } => {
-            format!("--iters {value}: {method} takes at most {max}")
+        RegisterError::IterationsOutOfRange { method, value, max } => {
+            format!("--iters {value}: {method} takes 1 to {max}")
         }
         e => e.to_string(),
     }

@@ -103,9 +103,9 @@ fn prepare_method_clouds(
         }
     }
     if let Some(value) = opts.iterations
-        && value > opts.method.max_iterations()
+        && !(1..=opts.method.max_iterations()).contains(&value)
     {
-        return Err(RegisterError::TooManyIterations {
+        return Err(RegisterError::IterationsOutOfRange {
             method: opts.method,
             value,
             max: opts.method.max_iterations(),

@@ -173,8 +173,13 @@ fn unavailable_methods_and_bad_inputs_are_errors() {
         matches!(err, RegisterError::VoxelTooCoarse { voxel: 40.0, .. }),
         "{err:?}"
     );
-    // An iteration count past the method's bound is refused before any work, naming both.
-    for (method, value) in [(Method::IcpMultistart, 10_001), (Method::Ransac, 1 << 40)] {
+    // An iteration count of 0 or past the method's bound is refused before any work, naming
+    // both (before, ICP with 0 returned its start and TEASER++ named an internal option).
+    for (method, value) in [
+        (Method::IcpMultistart, 10_001),
+        (Method::Ransac, 1 << 40),
+        (Method::Teaser, 0),
+    ] {
         let bad = RegisterOptions {
             method,
             iterations: Some(value),
@@ -183,7 +188,7 @@ fn unavailable_methods_and_bad_inputs_are_errors() {
         };
         let err = register(&cloud, &cloud, &bad).unwrap_err();
         assert!(
-            matches!(err, RegisterError::TooManyIterations { method: m, value: v, max }
+            matches!(err, RegisterError::IterationsOutOfRange { method: m, value: v, max }
                 if m == method && v == value && max == method.max_iterations()),
             "{err:?}"
         );

@@ -114,7 +114,7 @@ pub fn register_error(e: crate::register::RegisterError) -> WebError {
         E::MethodUnavailable { .. } => Code::MethodUnavailable,
         E::Empty { .. }
         | E::BadOption { .. }
-        | E::TooManyIterations { .. }
+        | E::IterationsOutOfRange { .. }
         | E::VoxelTooCoarse { .. }
         | E::UnitMismatch { .. } => Code::InvalidInput,
         E::Prep { source, .. } => match source {

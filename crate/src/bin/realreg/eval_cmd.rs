@@ -389,6 +389,7 @@ fn render(a: &EvalRenderArgs) -> Result<bool, String> {
     if a.count == 0 {
         return Err("--count must be at least 1".to_owned());
     }
+    crate::check_data_dir(&a.data)?;
     a.m.check(&[])?;
     let corpus = Corpus::from_split(&a.data, &a.split).map_err(|e| e.to_string())?;
     let (corpus, _) = corpus.skip_broken().map_err(|e| e.to_string())?;

@@ -154,6 +154,20 @@ fn main() -> ExitCode {
     }
 }
 
+/// `--data DIR` must be a folder: the default `../shared/data` is relative to the current one,
+/// so a command run from elsewhere otherwise reports a missing `split.json` deep inside it.
+pub(crate) fn check_data_dir(dir: &std::path::Path) -> Result<(), String> {
+    if dir.is_dir() {
+        Ok(())
+    } else {
+        Err(format!(
+            "--data {}: no such folder (the shared data directory; the default ../shared/data \
+             is relative to the current folder)",
+            dir.display()
+        ))
+    }
+}
+
 fn synth(args: &SynthCliArgs) -> Result<bool, String> {
     use realreg::synth::cli::{SynthArgs, run};
     let synth_args = SynthArgs {

@@ -414,6 +414,7 @@ pub fn train(args: &TrainArgs) -> Result<bool, String> {
             taken.join(" ")
         );
     }
+    crate::check_data_dir(&args.data)?;
     let mut cfg = RunConfig::new(args.out.clone(), args.data.clone());
     cfg.net = net;
     cfg.pair = pair;
@@ -539,6 +540,7 @@ pub struct BenchTrainArgs {
 /// `realreg bench train`: full training steps (forward, NLL, backward, Adam) on rendered
 /// pairs of the training split, timed by phase.
 pub fn bench_train(args: &BenchTrainArgs) -> Result<bool, String> {
+    crate::check_data_dir(&args.data)?;
     args.recipe.set_threads();
     let (net, pair) = args.recipe.build()?;
     let optim = args.recipe.optim(1e-3, 1e-4);
