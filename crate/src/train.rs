@@ -36,6 +36,25 @@ use crate::net::loss::nll_loss;
 use crate::net::{Bpnet, BpnetConfig, Matcher, NetError};
 use crate::synth::{Batch, PairSource, SynthError};
 
+impl OptimConfig {
+    /// The batch (at least 1) and the learning rate (a finite number above 0), each refusal
+    /// naming the setting and its value.
+    pub fn check(&self) -> Result<(), TrainError> {
+        if self.batch == 0 {
+            return Err(TrainError::Config(
+                "batch is 0; it must be at least 1".into(),
+            ));
+        }
+        if !(self.learning_rate.is_finite() && self.learning_rate > 0.0) {
+            return Err(TrainError::Config(format!(
+                "the learning rate is {}; it must be a finite number above 0",
+                self.learning_rate
+            )));
+        }
+        Ok(())
+    }
+}
+
 /// Optimiser and schedule. Defaults: the reference's Adam (lr 1e-3, weight decay 1e-4),
 /// batch 8 (the reference's 32 does not fit CPU memory with 50 Sinkhorn iterations).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -379,17 +398,7 @@ impl Trainer {
     /// (build or load it there: moving parameters with `to_device` would make them outputs of
     /// a graph node that the first backward pass consumes).
     pub fn from_net(net: Bpnet, config: OptimConfig, device: Device) -> Result<Self, TrainError> {
-        if config.batch == 0 {
-            return Err(TrainError::Config(
-                "batch is 0; it must be at least 1".into(),
-            ));
-        }
-        if !(config.learning_rate.is_finite() && config.learning_rate > 0.0) {
-            return Err(TrainError::Config(format!(
-                "the learning rate is {}; it must be a finite number above 0",
-                config.learning_rate
-            )));
-        }
+        config.check()?;
         if (config.loss == Loss::Prnet) != net.config().prnet.is_some() {
             return Err(TrainError::Config(
                 "the prnet loss trains a network with PRNet's head, and only that".into(),

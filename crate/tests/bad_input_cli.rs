@@ -162,6 +162,21 @@ fn eval_refuses_what_would_give_an_empty_or_meaningless_table() {
         ],
         &["--count must be at least 1"],
     );
+    // A training setting out of range is refused before the output folder is made.
+    let out = dir.join("run");
+    refused(
+        &[
+            "train",
+            "--out",
+            out.to_str().unwrap(),
+            "--batch",
+            "0",
+            "--data",
+            data.to_str().unwrap(),
+        ],
+        &["batch is 0"],
+    );
+    assert!(!out.exists(), "a refused train made {}", out.display());
     // The default data folder is relative to the current one: a wrong one is named as such.
     refused(
         &[

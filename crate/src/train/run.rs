@@ -212,7 +212,8 @@ fn network_flags(edges: crate::net::EdgeFeatures, input: &crate::net::InputConfi
 /// Trains until `cfg.iterations` (resuming from `out/checkpoint` when present). `progress`
 /// gets every log line. Returns the last validation.
 pub fn run(cfg: &RunConfig, progress: &mut dyn FnMut(&Value)) -> Result<Option<Value>, TrainError> {
-    // Checked before anything is written: a refused corpus leaves `out` as it was.
+    // Checked before anything is written: a refused corpus or setting leaves `out` as it was.
+    cfg.optim.check()?;
     let train_corpus = corpus(cfg, &cfg.train_split)?;
     refuse_held_out(&train_corpus, cfg)?;
     std::fs::create_dir_all(&cfg.out)
