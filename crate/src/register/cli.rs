@@ -140,23 +140,31 @@ pub fn check_draws(draws: usize) -> Result<(), String> {
     }
 }
 
+/// Which of the learned methods' flags a command line gave (`register` and `eval`).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct NetworkFlags {
+    pub weights: bool,
+    pub points: bool,
+    pub selection: bool,
+    pub draws: usize,
+}
+
 /// The flags of the learned methods are refused with a classical one (they would be
 /// silently ignored), and `--draws` is bounded.
-fn check_network_flags(args: &RegisterArgs) -> Result<(), String> {
-    check_draws(args.draws)?;
-    if args.method.is_learned() {
+pub fn check_network_flags(method: Method, given: NetworkFlags) -> Result<(), String> {
+    check_draws(given.draws)?;
+    if method.is_learned() {
         return Ok(());
     }
-    let given = [
-        (args.weights.is_some(), "--weights"),
-        (args.points.is_some(), "--points"),
-        (args.selection.is_some(), "--selection"),
-        (args.draws > 1, "--draws"),
+    let set = [
+        (given.weights, "--weights"),
+        (given.points, "--points"),
+        (given.selection, "--selection"),
+        (given.draws > 1, "--draws"),
     ];
-    match given.iter().find(|(set, _)| *set) {
+    match set.iter().find(|(set, _)| *set) {
         Some((_, flag)) => Err(format!(
-            "{flag} applies to the learned methods (bpnet, dcp, prnet, idam, idam-m), not {}",
-            args.method
+            "{flag} applies to the learned methods (bpnet, dcp, prnet, idam, idam-m), not {method}"
         )),
         None => Ok(()),
     }
@@ -221,7 +229,13 @@ pub fn parse_points(s: &str) -> Result<(usize, usize), String> {
 
 /// Loads, registers and reports. `clock` returns milliseconds (natively from `Instant`).
 pub fn run(args: &RegisterArgs, clock: &mut dyn FnMut() -> f64) -> Result<Value, String> {
-    check_network_flags(args)?;
+    let given = NetworkFlags {
+        weights: args.weights.is_some(),
+        points: args.points.is_some(),
+        selection: args.selection.is_some(),
+        draws: args.draws,
+    };
+    check_network_flags(args.method, given)?;
     let mesh = crate::io::load_mesh_file(&args.model).map_err(|e| e.to_string())?;
     if mesh.vertices.is_empty() {
         return Err(format!(

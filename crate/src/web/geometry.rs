@@ -45,11 +45,12 @@ pub fn depth_to_points_with(
     Ok(back_project(depth, mask, &options)?)
 }
 
-/// `count` area-weighted surface samples of a mesh (seeded), with their face normals:
-/// `{ points, normals }`, xyz interleaved. A mesh without area gives its vertices (no normals).
 /// The most surface samples one call draws (`sampleSurface`, fine-tuning's
 /// `surfaceSamples`): about 140 MB of points and normals.
 pub const MAX_SURFACE_SAMPLES: usize = 5_000_000;
+
+/// `count` area-weighted surface samples of a mesh (seeded), with their face normals:
+/// `{ points, normals }`, xyz interleaved. A mesh without area gives its vertices (no normals).
 
 #[wasm_bindgen(js_name = sampleSurface)]
 pub fn sample_surface(

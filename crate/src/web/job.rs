@@ -104,14 +104,10 @@ impl Job {
                 .net()
                 .map(|n| n.config().input.prepare_config(opts.seed))
                 .unwrap_or_default();
-            let n = |v: Option<usize>, def: usize, what: &str| match v {
-                Some(0) => Err(WebError::invalid(format!("{what} must be at least 1"))),
-                Some(v) => Ok(v),
-                None => Ok(def),
-            };
+            // The sizes' range is the caller's to check (`options::net_points_in_range`).
             crate::prep::PrepareConfig {
-                num_source: n(num_source, d.num_source, "numSource")?,
-                num_target: n(num_target, d.num_target, "numTarget")?,
+                num_source: num_source.unwrap_or(d.num_source),
+                num_target: num_target.unwrap_or(d.num_target),
                 seed: opts.seed,
                 draws,
                 ..d

@@ -18,6 +18,9 @@ pub const MAX_NET_POINTS: usize = 4096;
 
 /// The fewest points per cloud the network takes from JS
 /// ([`crate::net::config::MIN_INPUT_POINTS`]).
+#[cfg(feature = "net")]
+pub const MIN_NET_POINTS: usize = crate::net::config::MIN_INPUT_POINTS;
+#[cfg(not(feature = "net"))]
 pub const MIN_NET_POINTS: usize = 3;
 
 /// [`WebError`] (INVALID_INPUT) naming the first option outside [`MIN_NET_POINTS`] to

@@ -9,7 +9,7 @@ use super::convert::{self, Obj, points};
 use super::engine;
 use super::error::{Code, WebError};
 use super::image::mesh_of;
-use super::options::{self, MAX_NET_POINTS, net_points_in_range};
+use super::options::{self, MAX_NET_POINTS, MIN_NET_POINTS, net_points_in_range};
 use super::types::{RawRegisterOptions, RawTrainOptions};
 use super::wasm_job::WasmJob;
 use super::wasm_trainer::WasmTrainer;
@@ -161,9 +161,9 @@ impl WasmRegistrar {
             let s = points(&source, "source")?;
             let t = points(&target, "target")?;
             for (what, n) in [("source", s.len()), ("target", t.len())] {
-                if !(3..=MAX_NET_POINTS).contains(&n) {
+                if !(MIN_NET_POINTS..=MAX_NET_POINTS).contains(&n) {
                     return Err(WebError::invalid(format!(
-                        "{what} has {n} points; the network takes 3 to {MAX_NET_POINTS}"
+                        "{what} has {n} points; the network takes {MIN_NET_POINTS} to {MAX_NET_POINTS}"
                     ))
                     .into());
                 }

@@ -143,22 +143,13 @@ impl MethodArgs {
     /// the flags of the learned methods (refused with a classical one), the weights file
     /// (loaded once), `--points`, `--draws`, and that the output files' folders exist.
     fn check(&self, outputs: &[Option<&std::path::Path>]) -> Result<(), String> {
-        realreg::register::cli::check_draws(self.draws)?;
-        let method = self.method()?;
-        if !method.is_learned() {
-            let given = [
-                (self.weights.is_some(), "--weights"),
-                (self.points.is_some(), "--points"),
-                (self.selection.is_some(), "--selection"),
-                (self.draws > 1, "--draws"),
-            ];
-            if let Some((_, flag)) = given.iter().find(|(set, _)| *set) {
-                return Err(format!(
-                    "{flag} applies to the learned methods (bpnet, dcp, prnet, idam, idam-m), \
-                     not {method}"
-                ));
-            }
-        }
+        let given = realreg::register::cli::NetworkFlags {
+            weights: self.weights.is_some(),
+            points: self.points.is_some(),
+            selection: self.selection.is_some(),
+            draws: self.draws,
+        };
+        realreg::register::cli::check_network_flags(self.method()?, given)?;
         if let Some((net, _)) = self.load_net()? {
             realreg::register::cli::net_input(net.config().input, self.points()?)?;
         }
