@@ -87,6 +87,18 @@ pub enum DepthError {
     },
     #[error("depth_scale is {0}; it must be finite and positive")]
     BadScale(f32),
+    /// The intrinsics' principal point lies outside the image: the camera and the image do
+    /// not belong together (a camera file of another resolution, or a resized image).
+    #[error(
+        "the camera's principal point ({cx}, {cy}) lies outside the {width}×{height} depth \
+         image: do the intrinsics belong to this image (same resolution)?"
+    )]
+    PrincipalPointOutside {
+        cx: f32,
+        cy: f32,
+        width: usize,
+        height: usize,
+    },
 }
 
 /// Options of [`depth_to_points`]. Units: `depth_scale` converts raw values into the
@@ -173,6 +185,15 @@ pub fn depth_to_points_with_pixels(
 ) -> Result<Backprojection, DepthError> {
     depth.check_len()?;
     let (w, h) = (depth.width, depth.height);
+    let inside = |c: f32, size: usize| (0.0..=size as f32).contains(&c);
+    if !(inside(k.cx, w) && inside(k.cy, h)) {
+        return Err(DepthError::PrincipalPointOutside {
+            cx: k.cx,
+            cy: k.cy,
+            width: w,
+            height: h,
+        });
+    }
     let scale = options.depth_scale;
     if !(scale.is_finite() && scale > 0.0) {
         return Err(DepthError::BadScale(scale));

@@ -106,12 +106,15 @@ pub enum RegisterError {
     /// Fewer than [`prepare::MIN_PREPARED_POINTS`] points left after the voxel grid: no pose
     /// is determined by them.
     #[error(
-        "the {what} has {points} point(s) after the voxel grid of {voxel}; at least {min} are \
-         needed to determine a pose"
+        "the {what} has {points} point(s) after the voxel grid of {voxel} (of {given} given); \
+         at least {min} are needed to determine a pose{}",
+        too_few_points_hint(*points, *given)
     )]
     TooFewPoints {
         what: &'static str,
         points: usize,
+        /// Its points before the voxel grid.
+        given: usize,
         voxel: f32,
         min: usize,
     },
@@ -186,6 +189,18 @@ pub enum RegisterError {
         method: Method,
         source: crate::net::NetError,
     },
+}
+
+/// Many points in a few voxels: the voxel (from the model's size) is far larger than the
+/// cloud, which is almost always a unit mismatch the extent check let through (a whole room
+/// scanned in m around a model in mm is only ~50× apart).
+fn too_few_points_hint(points: usize, given: usize) -> &'static str {
+    if given >= 100 * points.max(1) {
+        " — so many points in so few voxels: are both clouds in the same unit (mm vs m), or \
+         is the voxel size too large?"
+    } else {
+        ""
+    }
 }
 
 /// What [`register`] found.

@@ -193,3 +193,66 @@ fn eval_refuses_what_would_give_an_empty_or_meaningless_table() {
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn flags_the_method_would_ignore_are_refused() {
+    let dir = std::env::temp_dir().join(format!("realreg-ignored-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let root = data_dir().join("bop_lmo_sample");
+    let init = gt_init(&dir);
+    let init = init.to_str().unwrap();
+    let bop = [
+        "register",
+        "--bop",
+        root.to_str().unwrap(),
+        "--scene",
+        "2",
+        "--im",
+        "3",
+        "--obj",
+        "5",
+    ];
+    // A start pose only ICP's two forms read (ppf + --refine icp reported it as if used).
+    for method in ["icp-multistart", "ppf", "bpnet"] {
+        refused(
+            &[&bop[..], &["--method", method, "--init", init]].concat(),
+            &["--init is the start pose of icp and icp-plane", method],
+        );
+    }
+    refused(
+        &[&bop[..], &["--method", "icp", "--ransac", "open3d"]].concat(),
+        &["--ransac (the form of RANSAC) applies to method ransac, not icp"],
+    );
+    refused(
+        &[&bop[..], &["--method", "ppf", "--verify", "view"]].concat(),
+        &["--verify applies to the learned methods"],
+    );
+    refused(
+        &[
+            &bop[..],
+            &["--method", "icp", "--init", init, "--repeat", "0"],
+        ]
+        .concat(),
+        &["--repeat 0"],
+    );
+    let eval = [
+        "eval",
+        "bop",
+        "--root",
+        root.to_str().unwrap(),
+        "--obj",
+        "5",
+    ];
+    refused(
+        &[&eval[..], &["--method", "ppf", "--ransac", "lo"]].concat(),
+        &["--ransac (the form of RANSAC) applies to method ransac, not ppf"],
+    );
+    // What applies still runs.
+    let out = realreg(&[&bop[..], &["--method", "icp", "--init", init, "--json"]].concat());
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -25,11 +25,13 @@
 //! play (the result is meant to be refined by ICP).
 //!
 //! Departures: the source moves onto the target (Open3D moves the target and inverts at the
-//! end — the same objective); the tuple test uses a seeded `Pcg64Mcg`; with fewer than 10
-//! correspondences Open3D returns the identity, as we do. The final statistics use
+//! end — the same objective); the tuple test uses a seeded `Pcg64Mcg`; with fewer than
+//! [`MIN_CORRESPONDENCES`] correspondences Open3D returns the identity as if it were a pose,
+//! where we return [`FgrError::TooFewCorrespondences`] (as TEASER++ and ICP say they found
+//! nothing). The final statistics use
 //! `maximum_correspondence_distance` in the clouds' unit, as Open3D's `EvaluateRegistration`.
 
-use glam::{DMat3, DVec3, Vec3};
+use glam::{DVec3, Vec3};
 
 use super::correspondence::match_features;
 use super::fpfh::Features;
@@ -92,12 +94,23 @@ pub enum FgrError {
     BadOption { name: &'static str, value: f64 },
     #[error("clouds have zero extent: no scale to normalise by")]
     ZeroExtent,
+    /// Fewer than [`MIN_CORRESPONDENCES`] feature matches survived the mutual check and
+    /// the tuple test: no pose can be estimated from them.
+    #[error(
+        "FGR found no pose: {found} feature correspondence(s) survived the mutual check and \
+         the tuple test, at least {min} are needed (are the normals of both clouds oriented \
+         alike, and the voxel size right for the clouds?)"
+    )]
+    TooFewCorrespondences { found: usize, min: usize },
     #[error(transparent)]
     Knn(#[from] KnnError),
 }
 
+/// The fewest correspondences FGR optimises over (Open3D's threshold).
+pub const MIN_CORRESPONDENCES: usize = 10;
+
 /// Registers `source` to `target`; the result's transform is `target_from_source`.
-/// `converged` is false when fewer than 10 correspondences survived (identity returned).
+/// [`FgrError::TooFewCorrespondences`] when fewer than [`MIN_CORRESPONDENCES`] survived.
 pub fn fgr(
     source: &PointCloud,
     target: &PointCloud,
@@ -132,12 +145,13 @@ pub fn fgr(
     if options.tuple_test {
         corres = tuple_test(&src, &tgt, &corres, options);
     }
-    let (rotation, translation, converged) = if corres.len() < 10 {
-        (DMat3::IDENTITY, DVec3::ZERO, false)
-    } else {
-        let (r, t) = optimise(&src, &tgt, &corres, mu_start, options);
-        (r, t, true)
-    };
+    if corres.len() < MIN_CORRESPONDENCES {
+        return Err(FgrError::TooFewCorrespondences {
+            found: corres.len(),
+            min: MIN_CORRESPONDENCES,
+        });
+    }
+    let (rotation, translation) = optimise(&src, &tgt, &corres, mu_start, options);
     // t' = R s' + τ with s' = (s − m_s)/S, t' = (t − m_t)/S  ⇒  t = R s + m_t − R m_s + S τ.
     let t_full = mt - rotation * ms + translation * scale_global;
     let transform = RigidTransform::new(rotation.as_mat3(), t_full.as_vec3()).orthonormalized();
@@ -151,7 +165,7 @@ pub fn fgr(
     Ok(RegistrationResult::from_transform(
         transform,
         stats,
-        converged,
+        true,
         options.iteration_number,
     ))
 }

@@ -76,7 +76,25 @@ pub enum BopError {
     },
     #[error("{context}: {message}")]
     Other { context: String, message: String },
+    /// The model given for an object is far larger or smaller than the dataset's own
+    /// (`models_info.json`'s box): almost always a model in another unit (BOP is in mm).
+    #[error(
+        "the model given for object {obj_id} spans {given} but the dataset's spans {dataset} \
+         ({path}): {ratio:.0}× apart — is the model in the dataset's unit (BOP: mm)?"
+    )]
+    ModelUnit {
+        obj_id: u32,
+        given: f32,
+        dataset: f32,
+        ratio: f32,
+        path: PathBuf,
+    },
 }
+
+/// A model whose bounding-box diagonal differs from the dataset's own by more than this
+/// factor either way is refused ([`BopError::ModelUnit`]): mm vs m is 1000×, a model of the
+/// same object in the same unit is within a few per cent.
+pub const MODEL_UNIT_RATIO: f32 = 10.0;
 
 /// Which mask a visible mask came from.
 #[derive(Clone, Debug, PartialEq, Eq)]

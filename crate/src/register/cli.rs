@@ -143,25 +143,39 @@ pub fn check_draws(draws: usize) -> Result<(), String> {
     }
 }
 
-/// Which of the learned methods' flags a command line gave (`register` and `eval`).
+/// Which of the method-specific flags a command line gave (`register` and `eval`).
 #[derive(Clone, Copy, Debug, Default)]
-pub struct NetworkFlags {
+pub struct MethodFlags {
     pub weights: bool,
     pub points: bool,
     pub selection: bool,
     pub draws: usize,
+    /// `--verify` (a learned method's hypothesis choice).
+    pub verify: bool,
+    /// `--ransac` (RANSAC's form).
+    pub ransac: bool,
+    /// `--init` (ICP's start pose).
+    pub init: bool,
 }
 
-/// The flags of the learned methods are refused with a classical one (they would be
-/// silently ignored), and `--draws` is bounded.
-pub fn check_network_flags(method: Method, given: NetworkFlags) -> Result<(), String> {
+/// Flags the method would ignore are refused (the learned methods' with a classical one,
+/// `--ransac` with another method than ransac, `--init` with a method that finds its own
+/// start), and `--draws` is bounded.
+pub fn check_method_flags(method: Method, given: MethodFlags) -> Result<(), String> {
     check_draws(given.draws)?;
     method.refuse_learned_options(&[
         (given.weights, "--weights"),
         (given.points, "--points"),
         (given.selection, "--selection"),
         (given.draws > 1, "--draws"),
-    ])
+        (given.verify, "--verify"),
+    ])?;
+    method.refuse_ransac_form(given.ransac, "--ransac")?;
+    method.refuse_start_pose(
+        given.init,
+        "--init",
+        "--method icp --init P refines a pose; --refine icp refines the method's",
+    )
 }
 
 /// A registration error with the options named as the command line spells them.
@@ -234,13 +248,19 @@ pub fn parse_points(s: &str) -> Result<(usize, usize), String> {
 
 /// Loads, registers and reports. `clock` returns milliseconds (natively from `Instant`).
 pub fn run(args: &RegisterArgs, clock: &mut dyn FnMut() -> f64) -> Result<Value, String> {
-    let given = NetworkFlags {
+    if args.repeat == 0 {
+        return Err("--repeat 0: takes 1 or more registrations".to_owned());
+    }
+    let given = MethodFlags {
         weights: args.weights.is_some(),
         points: args.points.is_some(),
         selection: args.selection.is_some(),
         draws: args.draws,
+        init: args.init.is_some(),
+        // The front end checks the flags it parsed into defaults (`--verify`, `--ransac`).
+        ..Default::default()
     };
-    check_network_flags(args.method, given)?;
+    check_method_flags(args.method, given)?;
     let mesh = crate::io::load_mesh_file(&args.model).map_err(|e| e.to_string())?;
     if mesh.vertices.is_empty() {
         return Err(format!(

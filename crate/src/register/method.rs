@@ -85,6 +85,34 @@ impl Method {
         }
     }
 
+    /// RANSAC's form (the option named `name` by the caller) given with another method,
+    /// which would ignore it, is refused.
+    pub fn refuse_ransac_form(self, given: bool, name: &str) -> Result<(), String> {
+        if given && self != Method::Ransac {
+            return Err(format!(
+                "{name} (the form of RANSAC) applies to method ransac, not {self}"
+            ));
+        }
+        Ok(())
+    }
+
+    /// Whether the method starts from a given pose ([`super::RegisterOptions::init`]): ICP's
+    /// two forms; every other method finds its own.
+    pub fn takes_start_pose(self) -> bool {
+        matches!(self, Method::Icp | Method::IcpPlane)
+    }
+
+    /// A start pose (named `name`) given with a method that finds its own, which would
+    /// ignore it, is refused; `instead` says how the caller refines a pose.
+    pub fn refuse_start_pose(self, given: bool, name: &str, instead: &str) -> Result<(), String> {
+        if given && !self.takes_start_pose() {
+            return Err(format!(
+                "{name} is the start pose of icp and icp-plane; {self} finds its own ({instead})"
+            ));
+        }
+        Ok(())
+    }
+
     /// The largest [`super::RegisterOptions::iterations`] it takes: a bound on the time and
     /// memory one call may ask for (icp-multistart's starts are two ICP rounds each and are
     /// laid out up front; ICP's are iterations over every point; RANSAC's hypotheses, FGR's

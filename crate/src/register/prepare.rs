@@ -142,6 +142,11 @@ fn prepare_method_clouds(
             return Err(RegisterError::TooFewPoints {
                 what,
                 points: cloud.len(),
+                given: if what == "model" {
+                    model.len()
+                } else {
+                    target.len()
+                },
                 voxel: voxel_size,
                 min: MIN_PREPARED_POINTS,
             });
@@ -199,11 +204,10 @@ fn check_coordinates(cloud: &PointCloud, what: &'static str) -> Result<(), Regis
 
 /// [`RegisterError::UnitMismatch`] when the target's extent and the model's diameter are more
 /// than [`UNIT_MISMATCH_RATIO`] apart (a target of one repeated point has no extent and passes).
+/// The extent is the diagonal of the box holding the central 98 % of the target along each
+/// axis ([`robust_extent`]), so a few stray points do not make a cloud "in another unit".
 fn check_units(model_diameter: f32, target: &PointCloud) -> Result<(), RegisterError> {
-    let Some((lo, hi)) = target.bounds() else {
-        return Ok(());
-    };
-    let extent = (hi - lo).length();
+    let extent = robust_extent(&target.points);
     if !(extent.is_finite() && extent > 0.0) {
         return Ok(());
     }
@@ -216,6 +220,30 @@ fn check_units(model_diameter: f32, target: &PointCloud) -> Result<(), RegisterE
         });
     }
     Ok(())
+}
+
+/// Share of the points cut from each end of each axis by [`robust_extent`].
+pub const EXTENT_TRIM: f32 = 0.01;
+
+/// The diagonal of the box from the [`EXTENT_TRIM`] to the 1 − [`EXTENT_TRIM`] quantile of
+/// the points along each axis (the bounding box below 100 points); 0 for no points.
+pub fn robust_extent(points: &[Vec3]) -> f32 {
+    if points.is_empty() {
+        return 0.0;
+    }
+    let cut = (points.len() as f32 * EXTENT_TRIM) as usize;
+    let (lo, hi) = (cut, points.len() - 1 - cut);
+    let mut axis = vec![0.0f32; points.len()];
+    let side = |axis: &mut Vec<f32>, a: usize| {
+        axis.iter_mut()
+            .zip(points)
+            .for_each(|(v, p)| *v = p.to_array()[a]);
+        let low = *axis.select_nth_unstable_by(lo, f32::total_cmp).1;
+        let high = *axis.select_nth_unstable_by(hi, f32::total_cmp).1;
+        high - low
+    };
+    let box_sides = Vec3::new(side(&mut axis, 0), side(&mut axis, 1), side(&mut axis, 2));
+    box_sides.length()
 }
 
 fn positive(name: &'static str, value: f32) -> Result<(), RegisterError> {

@@ -604,7 +604,7 @@ fn degenerate_inputs_give_typed_errors_or_finite_poses_for_every_method() {
 
 #[test]
 fn a_scene_in_metres_against_a_model_in_millimetres_is_named_a_unit_mismatch() {
-    let (model, target, _) = lmo();
+    let (model, target, gt) = lmo();
     let metres = PointCloud::new(target.points.iter().map(|p| *p / 1000.0).collect());
     for method in [Method::Icp, Method::Ransac, Method::Ppf] {
         let opts = RegisterOptions {
@@ -625,6 +625,48 @@ fn a_scene_in_metres_against_a_model_in_millimetres_is_named_a_unit_mismatch() {
         Err(RegisterError::UnitMismatch { .. })
     ));
     assert!(register(&model, &target, &RegisterOptions::default()).is_ok());
+    // A few stray points far away do not make the cloud "in another unit": the extent is
+    // the central 98 % along each axis (one point at 1e5 mm used to read as 2,376× apart).
+    let icp = RegisterOptions {
+        method: Method::Icp,
+        init: Some(gt),
+        ..Default::default()
+    };
+    let mut stray = target.clone();
+    stray.points.push(Vec3::splat(1e5));
+    let r = register(&model, &stray, &icp).unwrap();
+    let (dr, dt) = r.best().target_from_source.difference(&gt);
+    assert!(dr < 5.0 && dt < 10.0, "{dr}° {dt} mm");
+    // A room in metres around a model in mm is only ~50× apart, under the extent check: the
+    // voxel grid then leaves a few points, and the error says why that probably happened.
+    let room: Vec<Vec3> = (0..2000)
+        .map(|i| Vec3::new((i % 40) as f32 * 0.08, (i / 40) as f32 * 0.06, 1.0))
+        .collect();
+    let e = register(&model, &PointCloud::new(room), &icp).unwrap_err();
+    assert!(
+        matches!(
+            e,
+            RegisterError::TooFewPoints {
+                what: "target",
+                given: 2000,
+                ..
+            }
+        ),
+        "{e:?}"
+    );
+    assert!(e.to_string().contains("same unit (mm vs m)"), "{e}");
+}
+
+#[test]
+fn the_robust_extent_ignores_the_outermost_percent() {
+    let mut points: Vec<Vec3> = (0..1000).map(|i| Vec3::new(i as f32, 0.0, 0.0)).collect();
+    assert!((prepare::robust_extent(&points) - 979.0).abs() < 1.0);
+    points.extend([Vec3::splat(1e7); 5]);
+    assert!(prepare::robust_extent(&points) < 1000.0);
+    // Below 100 points it is the bounding box's diagonal.
+    let few = [Vec3::ZERO, Vec3::new(3.0, 4.0, 0.0)];
+    assert_eq!(prepare::robust_extent(&few), 5.0);
+    assert_eq!(prepare::robust_extent(&[]), 0.0);
 }
 
 /// A 200-point cloud and the network preparation of the tiny test networks (48 / 32 points).

@@ -260,19 +260,16 @@ pub fn check_applicable(method: Method, o: &RegisterOpts, init: bool) -> WebResu
             (o.verify.is_some(), "verify"),
         ])
         .map_err(WebError::invalid)?;
-    let refused = |what: String| Err(WebError::invalid(what));
-    if o.ransac.is_some() && method != Method::Ransac {
-        return refused(format!(
-            "ransac (the form of RANSAC) applies to method ransac, not {method}"
-        ));
-    }
-    if init && !matches!(method, Method::Icp | Method::IcpPlane) {
-        return refused(format!(
-            "initCameraFromModel is the start pose of icp and icp-plane; {method} finds its own \
-             (refinePose, or method \"icp\", refines a pose)"
-        ));
-    }
-    Ok(())
+    method
+        .refuse_ransac_form(o.ransac.is_some(), "ransac")
+        .and_then(|()| {
+            method.refuse_start_pose(
+                init,
+                "initCameraFromModel",
+                "refinePose, or method \"icp\", refines a pose",
+            )
+        })
+        .map_err(WebError::invalid)
 }
 
 /// The value named `name` (its type's default when absent); an unknown name is invalid input.

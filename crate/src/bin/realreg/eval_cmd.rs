@@ -63,14 +63,16 @@ pub struct MethodArgs {
     #[arg(long, default_value_t = 1)]
     draws: usize,
     /// RANSAC's form: lo (local optimisation of the 16 best distinct poses, ranked by view
-    /// score when the viewpoint is known) | open3d (Open3D's: the best hypothesis by fitness).
-    #[arg(long, default_value = "lo")]
-    ransac: String,
+    /// score when the viewpoint is known; the default) | open3d (Open3D's: the best hypothesis
+    /// by fitness).
+    #[arg(long)]
+    ransac: Option<String>,
     /// How a learned method picks its coarse pose among its hypotheses (its RANSAC poses of
     /// every draw): icp (the one ICP takes to the best view score) | view (the best view
     /// score as it stands) | first (the network's first pose, the paper's single pass).
-    #[arg(long, default_value = "icp")]
-    verify: String,
+    /// Default icp.
+    #[arg(long)]
+    verify: Option<String>,
 }
 
 impl MethodArgs {
@@ -86,11 +88,11 @@ impl MethodArgs {
     }
 
     fn ransac(&self) -> Result<realreg::register::RansacMode, String> {
-        self.ransac.parse().map_err(|e| format!("--ransac: {e}"))
+        crate::register_cmd::parse_or_default(self.ransac.as_deref(), "--ransac")
     }
 
     fn verify(&self) -> Result<realreg::register::Verify, String> {
-        self.verify.parse().map_err(|e| format!("--verify: {e}"))
+        crate::register_cmd::parse_or_default(self.verify.as_deref(), "--verify")
     }
 
     fn selection(&self) -> Result<Option<realreg::net::Selection>, String> {
@@ -127,8 +129,8 @@ impl MethodArgs {
         if let Some(r) = &self.refine {
             s.push_str(&format!(" + {r}"));
         }
-        if self.ransac != "lo" {
-            s.push_str(&format!(" (ransac {})", self.ransac));
+        if let Some(r) = self.ransac.as_deref().filter(|r| *r != "lo") {
+            s.push_str(&format!(" (ransac {r})"));
         }
         if let Ok(v) = self.verify()
             && v != realreg::register::Verify::default()
@@ -140,16 +142,19 @@ impl MethodArgs {
     }
 
     /// Checks what can be checked before the evaluation runs, so a mistake costs no run:
-    /// the flags of the learned methods (refused with a classical one), the weights file
+    /// flags the method would ignore (refused), the weights file
     /// (loaded once), `--points`, `--draws`, and that the output files' folders exist.
     fn check(&self, outputs: &[Option<&std::path::Path>]) -> Result<(), String> {
-        let given = realreg::register::cli::NetworkFlags {
+        let given = realreg::register::cli::MethodFlags {
             weights: self.weights.is_some(),
             points: self.points.is_some(),
             selection: self.selection.is_some(),
             draws: self.draws,
+            verify: self.verify.is_some(),
+            ransac: self.ransac.is_some(),
+            init: false,
         };
-        realreg::register::cli::check_network_flags(self.method()?, given)?;
+        realreg::register::cli::check_method_flags(self.method()?, given)?;
         if let Some((net, _)) = self.load_net()? {
             realreg::register::cli::net_input(net.config().input, self.points()?)?;
         }

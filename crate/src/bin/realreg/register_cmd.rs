@@ -77,14 +77,16 @@ pub struct RegisterCliArgs {
     #[arg(long, default_value_t = 1)]
     draws: usize,
     /// RANSAC's form: lo (local optimisation of the 16 best distinct poses, ranked by view
-    /// score when the viewpoint is known) | open3d (Open3D's: the best hypothesis by fitness).
-    #[arg(long, default_value = "lo")]
-    ransac: String,
+    /// score when the viewpoint is known; the default) | open3d (Open3D's: the best hypothesis
+    /// by fitness).
+    #[arg(long)]
+    ransac: Option<String>,
     /// How a learned method picks its coarse pose among its hypotheses (its RANSAC poses of
     /// every draw): icp (the one ICP takes to the best view score) | view (the best view
     /// score as it stands) | first (the network's first pose, the paper's single pass).
-    #[arg(long, default_value = "icp")]
-    verify: String,
+    /// Default icp.
+    #[arg(long)]
+    verify: Option<String>,
     /// Voxel size (model units; default 0.03 × model diameter).
     #[arg(long, allow_negative_numbers = true)]
     voxel: Option<f32>,
@@ -169,9 +171,17 @@ pub fn register(args: &RegisterCliArgs) -> Result<bool, String> {
             .transpose()?,
         ablation: Default::default(),
         draws: args.draws,
-        ransac: args.ransac.parse().map_err(|e| format!("--ransac: {e}"))?,
-        verify: args.verify.parse().map_err(|e| format!("--verify: {e}"))?,
+        ransac: parse_or_default(args.ransac.as_deref(), "--ransac")?,
+        verify: parse_or_default(args.verify.as_deref(), "--verify")?,
     };
+    realreg::register::cli::check_method_flags(
+        lib_args.method,
+        realreg::register::cli::MethodFlags {
+            verify: args.verify.is_some(),
+            ransac: args.ransac.is_some(),
+            ..Default::default()
+        },
+    )?;
     let start = Instant::now();
     let report = run(&lib_args, &mut || start.elapsed().as_secs_f64() * 1e3)?;
     if args.json {
@@ -183,4 +193,15 @@ pub fn register(args: &RegisterCliArgs) -> Result<bool, String> {
         );
     }
     Ok(true)
+}
+
+/// A flag's value parsed, or the type's default when the flag is absent.
+pub fn parse_or_default<T>(value: Option<&str>, flag: &str) -> Result<T, String>
+where
+    T: std::str::FromStr + Default,
+    T::Err: std::fmt::Display,
+{
+    value.map_or(Ok(T::default()), |v| {
+        v.parse().map_err(|e| format!("{flag}: {e}"))
+    })
 }

@@ -32,7 +32,7 @@ fn real_fragments_do_not_panic() {
 }
 
 #[test]
-fn too_few_matches_give_identity_and_bad_options_errors() {
+fn too_few_matches_and_bad_options_are_errors() {
     let c = PointCloud::new(vec![Vec3::ZERO, Vec3::X, Vec3::Y]);
     let f = Features {
         dim: 33,
@@ -40,6 +40,7 @@ fn too_few_matches_give_identity_and_bad_options_errors() {
     };
     // Three mutual matches: below Open3D's minimum of 10 (without the tuple test, which
     // would repeat the three pairs up to 3,000 times).
+    // Open3D returns the identity here as if it were a pose; we say there is none.
     let r = fgr(
         &c,
         &c,
@@ -49,10 +50,14 @@ fn too_few_matches_give_identity_and_bad_options_errors() {
             tuple_test: false,
             ..Default::default()
         },
-    )
-    .unwrap();
-    assert!(!r.converged);
-    assert_eq!(r.target_from_source, RigidTransform::IDENTITY);
+    );
+    assert_eq!(
+        r,
+        Err(FgrError::TooFewCorrespondences {
+            found: 3,
+            min: MIN_CORRESPONDENCES
+        })
+    );
     let bad = FgrOptions {
         tuple_scale: 1.5,
         ..Default::default()

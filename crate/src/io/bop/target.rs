@@ -67,6 +67,13 @@ pub fn load_bop_instance(
             what,
         }
     })?;
+    let info = dataset
+        .models_info()
+        .ok()
+        .and_then(|m| m.get(&obj_id).cloned());
+    if let Some(i) = &info {
+        check_model_unit(dataset, obj_id, i, mesh)?;
+    }
     let depth = scene.load_depth(im_id)?;
     let (mask, mask_source) = scene.visible_mask(im_id, gt_idx, &depth, mesh)?;
     let opts = BackprojectOptions {
@@ -79,10 +86,6 @@ pub fn load_bop_instance(
             context: format!("image {im_id}, object {obj_id}: back-projection"),
             source,
         })?;
-    let info = dataset
-        .models_info()
-        .ok()
-        .and_then(|m| m.get(&obj_id).cloned());
     Ok(BopTarget {
         cloud,
         camera_from_model: object.camera_from_model,
@@ -93,4 +96,37 @@ pub fn load_bop_instance(
             !i.symmetries_discrete.is_empty() || !i.symmetries_continuous.is_empty()
         }),
     })
+}
+
+/// [`BopError::ModelUnit`] when `mesh`'s bounding box and the dataset's box for the object
+/// (`models_info.json`'s `size`) are more than [`super::MODEL_UNIT_RATIO`] apart: the
+/// visible mask is estimated by rendering `mesh` at the ground truth (in the dataset's unit),
+/// so a model in metres would find no depth under a mask a thousandth of the object's size.
+fn check_model_unit(
+    dataset: &BopDataset,
+    obj_id: u32,
+    info: &super::ModelInfo,
+    mesh: &Mesh,
+) -> Result<(), BopError> {
+    let (Some(lo), Some(hi)) = (
+        mesh.vertices.iter().copied().reduce(glam::Vec3::min),
+        mesh.vertices.iter().copied().reduce(glam::Vec3::max),
+    ) else {
+        return Ok(());
+    };
+    let (given, expected) = ((hi - lo).length(), info.size.length());
+    if !(given > 0.0 && expected > 0.0 && given.is_finite()) {
+        return Ok(());
+    }
+    let ratio = (given / expected).max(expected / given);
+    if ratio > super::MODEL_UNIT_RATIO {
+        return Err(BopError::ModelUnit {
+            obj_id,
+            given,
+            dataset: expected,
+            ratio,
+            path: dataset.models_info_path(),
+        });
+    }
+    Ok(())
 }

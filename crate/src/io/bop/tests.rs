@@ -234,3 +234,22 @@ fn reads_the_lmo_sample() {
         "{e}"
     );
 }
+
+#[cfg(not(target_arch = "wasm32"))]
+#[test]
+fn a_model_in_another_unit_than_the_dataset_is_refused() {
+    let ds = BopDataset::new(crate::io::test_support::data_dir().join("bop_lmo_sample"));
+    let mut mesh = ds.load_model(5).unwrap();
+    // The can in metres: its mask rendered at the (mm) ground truth would be a few pixels,
+    // and the error used to be "no depth reading under the object's visible mask".
+    mesh.vertices.iter_mut().for_each(|v| *v *= 1e-3);
+    let err = load_bop_target(&ds, 2, 3, 5, &mesh).unwrap_err();
+    assert!(
+        matches!(err, BopError::ModelUnit { obj_id: 5, ratio, .. } if (ratio - 1000.0).abs() < 20.0),
+        "{err:?}"
+    );
+    assert!(err.to_string().contains("BOP: mm"), "{err}");
+    // The same model in mm loads.
+    mesh.vertices.iter_mut().for_each(|v| *v *= 1e3);
+    assert!(load_bop_target(&ds, 2, 3, 5, &mesh).unwrap().cloud.len() > 1000);
+}
