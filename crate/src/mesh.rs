@@ -5,6 +5,8 @@ use glam::Vec3;
 use crate::cloud::{self, PointCloud};
 use crate::transform::RigidTransform;
 
+pub mod winding;
+
 /// An indexed triangle mesh. Triangles index into `vertices`; `vertex_normals`, when
 /// present, has one entry per vertex.
 #[derive(Clone, Debug, Default, PartialEq)]

@@ -9,6 +9,7 @@
 //! - [`crop`]: PRNet-style (k nearest to a far viewpoint) and RPM-Net-style (half-space)
 //!   partial crops for synthetic training pairs.
 //! - [`normals`]: PCA normals oriented toward a viewpoint.
+//! - [`orient`]: consistent outward normals for a cloud seen from no single viewpoint.
 //!
 //! [`prepare_pair`] ([`pipeline`]) chains normalisation, voxelisation and subsampling the way the official
 //! code (`Dangzheng/MatchNorm_release`, `utils/utils.py::voxelization`) does.
@@ -21,6 +22,7 @@ pub const MAX_DRAWS: usize = 16;
 pub mod crop;
 pub mod normalise;
 pub mod normals;
+pub mod orient;
 pub mod pipeline;
 pub mod subsample;
 pub mod voxel;
@@ -30,6 +32,7 @@ pub use normalise::{
     Normalisation, PairNormalisation, normalise_mesh, normalise_model, normalise_target,
 };
 pub use normals::estimate_normals;
+pub use orient::orient_consistently;
 pub use pipeline::{
     Downsampled, PrepAblation, PrepareConfig, PreparedPair, downsample_pair, prepare_pair,
 };
@@ -57,6 +60,8 @@ pub enum PrepError {
     BadNeighbourCount { k: usize, min: usize },
     #[error("direction {0:?} is zero or non-finite")]
     BadDirection([f32; 3]),
+    #[error("the cloud has no normals to orient")]
+    NoNormals,
     #[error(transparent)]
     Knn(#[from] KnnError),
 }

@@ -347,6 +347,19 @@ mod tests {
             err(&ascii("0 0 0\n1 0 0\n1 0 0\n0 1 1e300\n3 0 1 2\n")).kind,
             FormatErrorKind::NonFinite
         );
+        // nan / inf in ASCII (sensor exports write them): named as such, with the line,
+        // as in binary files, not as ply-rs's grammar error ("expected one of …").
+        for bad in ["nan", "inf", "-inf", "NaN"] {
+            let e = err(&ascii(&format!(
+                "0 0 0\n1 0 0\n1 {bad} 0\n0 1 1\n3 0 1 2\n"
+            )));
+            assert_eq!(
+                (e.kind, e.location.clone()),
+                (FormatErrorKind::NonFinite, Location::Line(13)),
+                "{bad}: {e}"
+            );
+            assert!(e.message.contains(&format!("found \"{bad}\"")), "{e}");
+        }
         let e = err(&ascii("0 0 0\n1 0 0\n"));
         assert!(
             matches!(

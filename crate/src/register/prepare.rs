@@ -6,7 +6,10 @@ use glam::Vec3;
 use super::{Method, RegisterError, RegisterOptions};
 use crate::cloud::PointCloud;
 use crate::cloud::model_diameter;
-use crate::prep::{PrepareConfig, PreparedPair, estimate_normals, prepare_pair, voxel_downsample};
+use crate::prep::{
+    PrepareConfig, PreparedPair, estimate_normals, orient_consistently, prepare_pair,
+    voxel_downsample,
+};
 
 /// Voxel size as a fraction of the model diameter when none is given.
 pub const VOXEL_FRACTION_OF_DIAMETER: f32 = 0.03;
@@ -158,15 +161,16 @@ fn prepare_method_clouds(
         Method::Fgr | Method::Ransac | Method::Teaser | Method::Ppf => (true, true),
         _ => (false, false),
     };
-    if target_normals && t.normals.is_none() {
-        t = estimate_normals(&t, NORMAL_NEIGHBOURS, Vec3::ZERO).map_err(prep("target normals"))?;
+    let estimate_target = target_normals && t.normals.is_none();
+    if estimate_target {
+        t = target_normals_for(&t, opts.viewpoint).map_err(prep("target normals"))?;
     }
-    if model_normals && m.normals.is_none() {
-        let centre = m.centroid().unwrap_or(Vec3::ZERO);
-        m = estimate_normals(&m, NORMAL_NEIGHBOURS, centre).map_err(prep("model normals"))?;
-        if let Some(n) = m.normals.as_mut() {
-            n.iter_mut().for_each(|v| *v = -*v);
-        }
+    // With no viewpoint the target's normals are PCA lines oriented along the surface; the
+    // model's are made the same way, so thin parts (a wing, both sides in one voxel, whose
+    // averaged face normals are either side's) are described alike in both clouds.
+    let like_target = estimate_target && opts.viewpoint.eye().is_none();
+    if model_normals && (m.normals.is_none() || like_target) {
+        m = outward_normals(&m).map_err(prep("model normals"))?;
     }
     Ok(Prepared {
         model: m,
@@ -176,6 +180,27 @@ fn prepare_method_clouds(
         net: None,
         net_draws: Vec::new(),
     })
+}
+
+/// PCA normals of an observation without its own: toward the camera where the viewpoint is
+/// known (a depth capture: the origin), else consistent along the surface and outward
+/// ([`orient_consistently`]; toward the origin would flip half of a full scan).
+fn target_normals_for(
+    target: &PointCloud,
+    viewpoint: crate::camera::Viewpoint,
+) -> Result<PointCloud, crate::prep::PrepError> {
+    match viewpoint.eye() {
+        Some(eye) => estimate_normals(target, NORMAL_NEIGHBOURS, eye),
+        None => outward_normals(target),
+    }
+}
+
+/// PCA normals oriented consistently along the surface and outward ([`orient_consistently`]).
+fn outward_normals(cloud: &PointCloud) -> Result<PointCloud, crate::prep::PrepError> {
+    orient_consistently(
+        &estimate_normals(cloud, NORMAL_NEIGHBOURS, Vec3::ZERO)?,
+        crate::prep::orient::ORIENT_NEIGHBOURS,
+    )
 }
 
 /// The fewest points either cloud may have after the voxel grid: three determine a pose.

@@ -287,9 +287,11 @@ fn cli_run_reports_bop_names_and_gt_errors() {
         out["timings_ms"].get("fpfh").is_none(),
         "ICP has no FPFH: {out}"
     );
-    // An FPFH-based method reports its features' time, part of the method's.
-    args.method = Method::Fgr;
+    // An FPFH-based method reports its features' time, part of the method's (RANSAC: FGR
+    // finds fewer than 10 correspondences on this frame, now an error).
+    args.method = Method::Ransac;
     args.init = None;
+    args.iters = None;
     args.repeat = 1;
     let out = run(&args, &mut || {
         t += 1.0;
@@ -992,4 +994,62 @@ fn poses_nothing_supports_and_inputs_that_determine_none_are_errors() {
         ..reach
     };
     assert!(register(&model, &target, &from_gt).unwrap().result.inliers > 0);
+}
+
+/// The ModelNet airplane (mixed winding: 23,477 faces one way, 21,103 the other) against a
+/// full scan of itself moved by a known pose, without normals and with no known viewpoint:
+/// the global feature methods need outward normals on both sides. Before, the model's
+/// samples took each face's winding and the scan's PCA normals pointed at the origin: FGR
+/// ended 80–100° off and TEASER++ 87–179°. Now the model's faces are turned outward
+/// (`mesh::winding`), and with no viewpoint both clouds get the same PCA normals, oriented
+/// along the surface (`prep::orient`).
+#[test]
+fn global_methods_register_a_full_scan_of_a_mesh_with_mixed_winding() {
+    let mesh = crate::io::load_mesh_file(
+        &data_dir().join("modelnet_off_samples/dataset_samples/airplane/airplane_0003.off"),
+    )
+    .unwrap();
+    let flips = crate::mesh::winding::outward_flips(&mesh);
+    let flipped = flips.iter().filter(|f| **f).count();
+    assert!(
+        flipped > 10_000,
+        "{flipped} of {} faces flipped",
+        flips.len()
+    );
+    let model = cli::model_cloud(&mesh, 0);
+    let pose = RigidTransform::from_axis_angle(
+        Vec3::new(0.3, 1.0, -0.2),
+        100f32.to_radians(),
+        Vec3::new(100.0, -50.0, 2000.0),
+    );
+    let scan = PointCloud::new(sample_surface(&mesh, 20_000, 7).transformed(&pose).points);
+    for method in [Method::Fgr, Method::Ransac, Method::Teaser] {
+        let opts = RegisterOptions {
+            method,
+            refine: Some(Refine::Icp),
+            viewpoint: crate::camera::Viewpoint::Unknown,
+            ..Default::default()
+        };
+        let r = register(&model, &scan, &opts).unwrap();
+        let (dr, dt) = r.best().target_from_source.difference(&pose);
+        eprintln!("{method}: {dr:.2}° {dt:.1}");
+        assert!(dr < 3.0 && dt < 20.0, "{method}: {dr}° {dt}");
+    }
+}
+
+/// The LM-O models are wound consistently and outward, but for a handful of faces (the
+/// can, object 5, has 7 of 38k reversed against their neighbours): the walk keeps the rest.
+#[test]
+fn the_lmo_models_are_wound_outward_already() {
+    let dataset = BopDataset::new(data_dir().join("bop_lmo_sample"));
+    for obj in [1, 5, 6, 8, 9, 10, 11, 12] {
+        let mesh = dataset.load_model(obj).unwrap();
+        let flips = crate::mesh::winding::outward_flips(&mesh);
+        let flipped = flips.iter().filter(|f| **f).count();
+        assert!(
+            flipped * 1000 <= mesh.triangles.len(),
+            "object {obj}: {flipped} of {} faces flipped",
+            mesh.triangles.len()
+        );
+    }
 }

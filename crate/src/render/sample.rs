@@ -9,7 +9,8 @@ use crate::knn::{KdIndex, KnnError};
 use crate::mesh::Mesh;
 
 /// `n` points drawn uniformly (area-weighted) from the surface of `mesh`, each with the
-/// unit normal of its triangle (following the triangle's winding). Deterministic for a
+/// unit normal of its triangle, outward ([`crate::mesh::winding::outward_flips`]: the
+/// triangle's winding, reversed where it disagrees with the surface's). Deterministic for a
 /// given `seed` (PCG64-MCG). A mesh without area gives an empty cloud.
 pub fn sample_surface(mesh: &Mesh, n: usize, seed: u64) -> PointCloud {
     sample_surface_with_faces(mesh, n, seed).0
@@ -34,6 +35,8 @@ pub fn sample_surface_with_faces(mesh: &Mesh, n: usize, seed: u64) -> (PointClou
     if !(total > 0.0) || n == 0 {
         return (PointCloud::with_normals(Vec::new(), Vec::new()), Vec::new());
     }
+    // Normals outward even where the mesh's winding is not (ModelNet's exports).
+    let flips = crate::mesh::winding::outward_flips(mesh);
     let mut rng = Pcg64Mcg::seed_from_u64(seed);
     let (mut points, mut normals, mut faces) = (
         Vec::with_capacity(n),
@@ -52,7 +55,8 @@ pub fn sample_surface_with_faces(mesh: &Mesh, n: usize, seed: u64) -> (PointClou
         let (r1, r2) = (rng.random::<f32>(), rng.random::<f32>());
         let s = r1.sqrt();
         points.push(a * (1.0 - s) + b * (s * (1.0 - r2)) + c * (s * r2));
-        normals.push((b - a).cross(c - a).normalize_or_zero());
+        let side = if flips[t] { -1.0 } else { 1.0 };
+        normals.push((b - a).cross(c - a).normalize_or_zero() * side);
         faces.push(t as u32);
     }
     (PointCloud::with_normals(points, normals), faces)

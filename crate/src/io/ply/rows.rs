@@ -64,6 +64,12 @@ impl Body<'_> {
                     };
                     let loc = Location::Line(n);
                     let row = parser.read_ascii_element(line, def).map_err(|e| {
+                        // ply-rs's grammar has no nan/inf: name the value, not the grammar.
+                        if let Some(v) = non_finite_token(line) {
+                            let msg =
+                                format!("expected finite values for {} {k}, found {v:?}", def.name);
+                            return self.cx.err(loc.clone(), K::NonFinite, msg);
+                        }
                         let mut err = crate_err(&self.cx, e, loc.clone());
                         err.message = format!("{} {k}: {}", def.name, err.message);
                         err
@@ -75,6 +81,12 @@ impl Body<'_> {
         }
         Ok(())
     }
+}
+
+/// The first token of an ASCII row that reads as a non-finite number (`nan`, `inf`, …).
+fn non_finite_token(line: &str) -> Option<&str> {
+    line.split_ascii_whitespace()
+        .find(|t| t.parse::<f64>().is_ok_and(|v| !v.is_finite()))
 }
 
 pub(super) fn is_newline(b: &u8) -> bool {
