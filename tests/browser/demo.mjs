@@ -4,9 +4,18 @@
 // device is lost) and the 3D view drawing the observed points, RANSAC + ICP and BPNet + ICP register the
 // default LM-O object on the CPU backend, a mesh + depth PNG + scene_camera.json uploaded
 // through the file inputs register, a malformed file shows an error and the next run works,
-// cancel works, and no request leaves 127.0.0.1. Screenshots go to out/demo/.
+// cancel works, and no request leaves 127.0.0.1. The review's defects stay fixed: no page
+// error (unhandled rejection) on load; a new model or cloud is scored against its own ground
+// truth or none, never the previous object's; a sample picked during a run cancels it and
+// the stale result is dropped, as is one whose inputs changed meanwhile; a failed run leaves
+// no earlier result on screen; bad intrinsics and fine-tune iterations are refused naming the
+// field; "image" re-selects camera and ground truth; a point cloud not seen from the origin
+// is framed; the backend note gives the fallback's reason and says when fine-tuned weights are
+// dropped; errors name files, not "<bytes>" or a DOMException's number; gizmo keys are not
+// taken from form fields; the timings say where ICP ran; file inputs are reset by a sample
+// load; TEASER++ / FGR carry a hint. Screenshots go to out/demo/.
 //   node tests/browser/demo.mjs      (needs web/dist: `npm run build` in web/, and chromium)
-import { existsSync, mkdirSync, writeFileSync } from "node:fs";
+import { existsSync, mkdirSync, readFileSync, writeFileSync } from "node:fs";
 import path from "node:path";
 import { fileURLToPath } from "node:url";
 import { createRequire } from "node:module";
@@ -46,7 +55,12 @@ const requests = [];
 try {
   const page = await browser.newPage({ viewport: { width: 1400, height: 900 } });
   page.on("request", (r) => requests.push(r.url()));
-  page.on("pageerror", (e) => console.log(`[page error] ${e.message}`));
+  // Uncaught exceptions and unhandled rejections alike.
+  const pageErrors = [];
+  page.on("pageerror", (e) => {
+    pageErrors.push(e.message);
+    console.log(`[page error] ${e.message}`);
+  });
   page.on("console", (m) => m.type() === "error" && console.log(`[page] ${m.text()}`));
   const status = () => page.textContent('[data-testid="status"]');
   const text = (id) => page.textContent(`[data-testid="${id}"]`);
@@ -75,6 +89,7 @@ try {
   await page.goto(url);
   await waitStatus(/^(ready|error)$/, 300_000);
   check((await status()) === "ready", `the page starts (status ${await status()}: ${await text("error-message")})`);
+  check(pageErrors.length === 0, `no page error or unhandled rejection on load (${pageErrors.join(" | ") || "none"})`);
   // three.js renders with WebGPU. Headless Chromium's SwiftShader adapter renders but cannot
   // present to a WebGPU canvas, so there the view draws offscreen and copies each frame
   // (presentation "readback", said on the page); on a real GPU it presents directly.
@@ -104,23 +119,64 @@ try {
     const lines = await page.evaluate(() => window.__matchLines());
     if (method.startsWith("bpnet")) check(lines >= 3, `${method}: its kept matches are drawn as lines (${lines})`);
   }
+  const gtNote = await text("result-gt");
+  check(/^object 5 in image 3/.test(gtNote), `the results say which ground truth they are against: "${gtNote}"`);
+  // BPNet + ICP runs its ICP inside "verify" (part of "method"): the page says so instead of
+  // a bare "refine 0".
+  const timings = await text("result-timings");
+  check(/verify \d+/.test(timings) && !/refine 0(?! \(the ICP ran in verify\))/.test(timings), `the timings show verify's time and where ICP ran: "${timings}"`);
   await page.screenshot({ path: path.join(out, "after.png") });
 
+  /** Types `value` into a form field and commits it (blur: its "change" event, as a user's Tab). */
+  const setField = async (sel, value) => {
+    await page.fill(sel, value);
+    await page.$eval(sel, (e) => e.blur());
+  };
+
   // Upload a model, a depth PNG and a scene_camera.json through the file inputs.
-  const upload = async (id, file) => {
+  const upload = async (id, file, { fails = false } = {}) => {
     await page.evaluate(() => (document.querySelector('[data-testid="status"]').textContent = "uploading"));
     await page.setInputFiles(`[data-testid="${id}"]`, file);
     const s = await waitStatus(/(loaded|error)$/);
     const err = await page.textContent(`.error[data-for="${id}"]`);
-    check(s.endsWith("loaded"), `${id} ← ${typeof file === "string" ? path.basename(file) : file.name}: ${s} ${err}`);
+    check(fails ? s === "error" : s.endsWith("loaded"), `${id} ← ${typeof file === "string" ? path.basename(file) : file.name}: ${s} ${err}`);
     return err;
   };
   await upload("model-file", path.join(lmo, "models/obj_000006.ply"));
+  // Object 6 (from the BOP file name): its own ground truth, and object 5's mask is dropped.
+  const modelNote = await text("model-note");
+  check(/^object 6 in image 3/.test(await text("result-gt")) && /mask of object 5 .*dropped/.test(modelNote) && !(await text("result-pose")),
+    `a new model takes its own object's ground truth, drops object 5's mask and the old pose: "${await text("result-gt")}"; "${modelNote}"`);
   await upload("depth-file", path.join(lmo, "test/000002/depth/000003.png"));
   await upload("camera-file", path.join(lmo, "test/000002/scene_camera.json"));
   // No mask: the whole depth image is the observation; the run must complete on it.
   const up = await run("bpnet+icp");
   check(up.status.endsWith("done"), `registration of the uploaded files: ${up.status} ${up.error}`);
+  check(/^object 6/.test(await text("result-gt")) && Number.isFinite(parseFloat(await text("result-rotation-error-deg"))),
+    `the uploaded obj_000006.ply is scored against object 6: ${await text("result-rotation-error-deg")}° ("${await text("result-gt")}")`);
+  // A mesh whose object is unknown: no ground-truth errors at all (not the first entry's).
+  await upload("model-file", { name: "duck.ply", mimeType: "application/octet-stream", buffer: readFileSync(path.join(lmo, "models/obj_000006.ply")) });
+  const unknown = await run("ransac+icp");
+  const unknownErrs = [await text("result-rotation-error-deg"), await text("result-translation-error"), await text("result-add-ok")].join("");
+  check(unknown.status.endsWith("done") && unknownErrs === "" && /no ground truth for this model/.test(await text("result-gt")),
+    `a model of unknown object shows no ground-truth errors: ${unknown.status}, errors "${unknownErrs}", "${await text("result-gt")}"`);
+
+  // Point clouds not seen from the origin: a model file, and an Open3D scan in metres. The
+  // view frames them and sizes the points from their own spacing; the image's ground truth
+  // does not score a cloud.
+  for (const file of [path.join(lmo, "models/obj_000005.ply"), path.join(data, "open3d_testdata/Feature/cloud_bin_0.pcd")]) {
+    await upload("cloud-file", file);
+    await page.waitForTimeout(300);
+    const o = await page.evaluate(() => window.__observed());
+    const lit = await page.evaluate(() => window.__litPixels());
+    check(o && o.inView > 0.95 && o.pointSize < o.radius / 20 && lit > 500 && /none loaded/.test(await text("result-gt")) && !(await text("result-pose")),
+      `the cloud ${path.basename(file)} is framed (${(100 * o?.inView).toFixed(0)} % of its points in view, ${lit} lit pixels, points ${o?.pointSize.toPrecision(3)} for radius ${o?.radius.toPrecision(3)}), with no ground truth ("${await text("result-gt")}")`);
+  }
+  await page.screenshot({ path: path.join(out, "cloud.png") });
+
+  // An RGB file that is not an image: the DOMException's name, not its numeric code.
+  const rgbErr = (await upload("rgb-file", { name: "text.png", mimeType: "image/png", buffer: Buffer.from("not a png") }, { fails: true })).trim();
+  check(/^text\.png: [A-Za-z]+Error: /.test(rgbErr) && !/: \d+:/.test(rgbErr), `a broken image is described by name and message: "${rgbErr}"`);
 
   // A malformed file: an error next to its input, and the next run still works.
   await page.evaluate(() => (document.querySelector('[data-testid="status"]').textContent = "uploading"));
@@ -131,6 +187,8 @@ try {
   await page.click("#load-sample");
   const reloaded = await waitStatus(/(sample loaded|error)$/);
   check(reloaded === "sample loaded", `the sample loads again: ${reloaded} ${await text("error-message")}`);
+  const named = await page.evaluate(() => [...document.querySelectorAll('input[type="file"]')].filter((i) => i.files.length).map((i) => i.id));
+  check(named.length === 0, `the sample load empties the file inputs it replaced (still set: ${named.join(", ") || "none"})`);
   const after = await run("ransac+icp");
   check(after.status.endsWith("done"), `the next run works after the error: ${after.status} ${after.error}`);
 
@@ -147,12 +205,100 @@ try {
   const again = await run("bpnet+icp");
   check(again.status.endsWith("done"), `a run after the cancel works: ${again.status}`);
 
+  // A failed run leaves no earlier result: fx set to -5 behind the form's back (no change
+  // event), so only the run finds it, and names it.
+  const fx = await page.inputValue("#fx");
+  await page.evaluate(() => (document.getElementById("fx").value = "-5"));
+  const bad = await run("ransac+icp");
+  const leftover = await page.evaluate(() => [["rot-err", "pose", "timings", "fitness"].map((id) => document.getElementById(id).textContent).join(""),
+    document.getElementById("progress").value, window.__overlayPosed]);
+  check(bad.status === "error" && /^fx must be a positive number.*not -5$/.test(bad.error) && leftover[0] === "" && leftover[1] === 0 && leftover[2] === false,
+    `a failed run names the bad field and clears the result, progress and overlay: "${bad.error}", left "${leftover[0]}", progress ${leftover[1]}, overlay posed ${leftover[2]}`);
+  await setField("#fx", "");
+  const fieldErrs = await text("intrinsics-error");
+  await setField("#fx", fx);
+  check(/^fx is empty/.test(fieldErrs) && (await text("intrinsics-error")) === "", `an empty fx is named by the form, not replaced by the camera file: "${fieldErrs}"`);
+  await setField("#depth-scale", "0");
+  const scaleRun = await run("ransac+icp");
+  await setField("#depth-scale", "1");
+  check(scaleRun.status === "error" && /^depth scale must be a positive number.*not 0$/.test(scaleRun.error), `depth scale 0 is refused by name: "${scaleRun.error}"`);
+
+  // "image" re-selects the camera and the ground truth; one the files lack is named.
+  await setField("#im-id", "8");
+  const gt8 = await text("result-gt");
+  await setField("#im-id", "99999");
+  const gtNone = await text("result-gt");
+  const imErr = (await page.textContent('.error[data-for="im-id"]')).trim();
+  await setField("#im-id", "3");
+  check(/^object 5 in image 8/.test(gt8) && /none for image 99999/.test(gtNone) && /no camera for image 99999/.test(imErr) && /^object 5 in image 3/.test(await text("result-gt")),
+    `"image" picks that image's camera and ground truth: "${gt8}"; "${gtNone}"; "${imErr}"`);
+
+  // A second Run during a run is refused; the message goes when the first one ends.
+  const busy = await page.evaluate(() => {
+    document.querySelector('[data-testid="run"]').click();
+    document.querySelector('[data-testid="run"]').click();
+    return document.querySelector('[data-testid="error-message"]').textContent;
+  });
+  const busyEnd = await waitStatus(ended);
+  check(/a job is running/.test(busy) && busyEnd.endsWith("done") && (await text("error-message")) === "",
+    `a refused second Run's message goes when the run ends: "${busy}" → "${await text("error-message")}" (${busyEnd})`);
+
+  // New intrinsics during a run: its result is for the old observation and is dropped.
+  await page.evaluate(() => {
+    document.querySelector('[data-testid="run"]').click();
+    document.getElementById("fx").dispatchEvent(new Event("change"));
+  });
+  const stale = await waitStatus(ended);
+  check(stale === "error" && /changed during the run: its result was dropped/.test(await text("error-message")) && !(await text("result-pose")),
+    `a result for inputs changed during the run is dropped: ${stale} "${await text("error-message")}"`);
+
+  // Another sample object picked during a run: the run is cancelled, its result never drawn.
+  await page.selectOption('[data-testid="method"]', "bpnet+icp");
+  await page.evaluate(() => {
+    document.querySelector('[data-testid="run"]').click();
+    const sel = document.querySelector('[data-testid="object"]');
+    sel.value = "6";
+    sel.dispatchEvent(new Event("change"));
+  });
+  const switched = await waitStatus(/^(sample loaded|error)$/);
+  await page.waitForTimeout(1000);
+  check(switched === "sample loaded" && (await status()) === "sample loaded" && /^object 6 in image 3/.test(await text("result-gt")) && !(await text("result-pose")) && !(await text("result-rotation-error-deg")),
+    `picking object 6 during a run cancels it and drops its result: ${await status()}, "${await text("result-gt")}", pose "${await text("result-pose")}"`);
+  await page.selectOption('[data-testid="object"]', "5");
+  await waitStatus(/^(sample loaded|error)$/);
+
+  // TEASER++ and FGR carry the hint that they are weak on this frame.
+  await page.selectOption('[data-testid="method"]', "teaser+icp");
+  const hint = await text("method-note");
+  const optionText = await page.textContent('option[value="fgr+icp"]');
+  check(/few objects/.test(hint) && /weak/.test(optionText), `TEASER++ / FGR are marked weak on the sample: "${optionText}"; "${hint.slice(0, 60)}…"`);
+
   // The labelling flow: gizmo on, refine from the shown pose.
+  await page.selectOption('[data-testid="method"]', "bpnet+icp");
+  const seeded = await run("bpnet+icp");
+  check(seeded.status.endsWith("done"), `a pose to label from: ${seeded.status}`);
   await page.check("#gizmo");
+  // r / t switch the gizmo's mode, but not while typing into a form field.
+  await page.evaluate(() => document.activeElement?.blur());
+  await page.keyboard.press("r");
+  const rotate = await page.evaluate(() => window.__gizmoMode());
+  await page.focus("#obj-id");
+  await page.keyboard.press("t");
+  const typed = await page.evaluate(() => window.__gizmoMode());
+  await page.evaluate(() => document.activeElement?.blur());
+  await page.keyboard.press("t");
+  const translate = await page.evaluate(() => window.__gizmoMode());
+  check(rotate === "rotate" && typed === "rotate" && translate === "translate", `gizmo keys are ignored in form fields: r → ${rotate}, t in a field → ${typed}, t → ${translate}`);
   const refined = await run("icp");
   check(refined.status.endsWith("done"), `refine from the shown pose: ${refined.status}`);
   await page.screenshot({ path: path.join(out, "labelling.png") });
 
+  // Fine-tuning: 0 iterations are refused, not made 20.
+  await page.fill("#ft-iters", "0");
+  await page.click("#finetune");
+  const ft0 = await waitStatus(ended);
+  check(ft0 === "error" && /^fine-tune iterations must be a whole number from 1 to 500, not 0$/.test(await text("error-message")),
+    `0 fine-tune iterations are refused: ${ft0} "${await text("error-message")}"`);
   // Fine-tuning on the loaded mesh (2 iterations), then the registration it triggers.
   await page.fill("#ft-iters", "2");
   await page.selectOption('[data-testid="method"]', "bpnet+icp");
@@ -160,6 +306,23 @@ try {
   const ft = await waitStatus(ended);
   check(ft.endsWith("done"), `fine-tune 2 iterations, then register: ${ft} ${await text("error-message")}`);
 
+  // Another backend means a new worker with the bundled weights: the note says so before
+  // and after; a WebGPU fallback gives the package's reason; back on the CPU it goes.
+  // (RANSAC: where WebGPU does start, BPNet on a software adapter would take long.)
+  await page.selectOption('[data-testid="method"]', "ransac+icp");
+  await page.selectOption('[data-testid="backend"]', "webgpu");
+  const warned = await text("backend-note");
+  await page.click('[data-testid="run"]');
+  const onGpu = await waitStatus(ended);
+  const gpuNote = await text("backend-note");
+  const fellBack = /did not start/.test(gpuNote);
+  await page.selectOption('[data-testid="backend"]', "cpu");
+  const cpuNote = await text("backend-note");
+  check(/fine-tuned weights will be dropped/.test(warned) && onGpu.endsWith("done") && /fine-tuned weights of the previous backend were dropped/.test(gpuNote) &&
+    (!fellBack || /did not start \(.{8,}\); running on cpu/.test(gpuNote)) && !/did not start|dropped/.test(cpuNote),
+    `switching backend: "${warned}" → ${onGpu}, "${gpuNote}" → back on cpu "${cpuNote}"`);
+
+  check(pageErrors.length === 0, `no page error or unhandled rejection during the test (${pageErrors.join(" | ") || "none"})`);
   const foreign = requests.filter((u) => !u.startsWith(`http://127.0.0.1:${port}/`) && !u.startsWith("blob:") && !u.startsWith("data:"));
   check(foreign.length === 0, `no request leaves 127.0.0.1 (${requests.length} requests; foreign: ${foreign.join(", ") || "none"})`);
   writeFileSync(path.join(out, "results.json"), JSON.stringify({ results, requests: requests.length }, null, 1));

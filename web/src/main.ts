@@ -18,11 +18,19 @@ const SAMPLE = "/sample";
 const SAMPLE_OBJECTS = [1, 5, 6, 8, 9, 10, 11, 12];
 
 const state: {
+  /** Bumped whenever the model or the observation changes (`inputsChanged`): a job keeps the
+   * value of its start and drops a result that arrives for inputs that are gone. */
+  inputs: number;
   mesh: Mesh | null;
   meshUnitScale: number;
   depth: Depth | null;
-  camera: Camera | null;
+  /** The camera file's text, so a change of "image" can pick that image's camera (the
+   * intrinsics form, which the file fills, is the camera a run uses). */
+  cameraText: string | null;
   mask: Uint8Array | null;
+  /** The object whose ground truth the mask was computed from (the sample: it has no
+   * mask_visib/); null for a mask file or no mask. Another model makes such a mask wrong. */
+  maskOf: number | null;
   cloud: Float32Array | null;
   rgb: ImageBitmap | null;
   gt: Gt | null;
@@ -34,14 +42,26 @@ const state: {
   /** BPNet's kept matches of the last result (the package's `result.matches`). */
   matches: Float32Array | null;
   running: AbortController | null;
+  /** Settles when the running job has ended (its `finally` ran). */
+  ended: Promise<void>;
   worker: RegistrarWorker | null;
+  /** The worker's weights were fine-tuned (a new worker starts with the bundled ones). */
+  tuned: boolean;
+  /** What the backend note said when this worker started (a fallback's reason). */
+  workerNotes: string[];
   workerBackend: string;
   view: View | null;
 } = {
-  mesh: null, meshUnitScale: 1, depth: null, camera: null, mask: null, cloud: null, rgb: null, gt: null,
-  gtFile: null, diameter: null, symmetric: false, objId: null, pose: null, matches: null, running: null, worker: null,
-  workerBackend: "", view: null,
+  inputs: 0, mesh: null, meshUnitScale: 1, depth: null, cameraText: null, mask: null, maskOf: null,
+  cloud: null, rgb: null, gt: null, gtFile: null, diameter: null, symmetric: false, objId: null, pose: null,
+  matches: null, running: null, ended: Promise.resolve(), worker: null, tuned: false, workerNotes: [], workerBackend: "", view: null,
 };
+
+/** The result table's cells that belong to one result (the ground-truth row does not). */
+const RESULT_FIELDS = ["rot-err", "trans-err", "add-ok", "add", "confidence", "fitness", "timings", "bop-r", "bop-t", "pose"];
+const FILE_INPUTS = ["model-file", "depth-file", "camera-file", "mask-file", "cloud-file", "rgb-file", "gt-file"];
+const BUSY = "a job is running: wait for it or cancel it first";
+const NO_GPU_NOTE = "WebGPU compute is unavailable here (navigator.gpu is missing: another browser, or a page not served from localhost/https); registration runs on the CPU.";
 
 function setStatus(s: string) {
   $("status").textContent = s;
@@ -56,13 +76,41 @@ function clearErrors() {
   document.querySelectorAll(".error").forEach((e) => (e.textContent = ""));
 }
 
+/** An error for the page: the package's string code and message; a DOMException's name and
+ * message (its numeric legacy `code`, "11", says nothing to a reader). */
 function describe(e: unknown): string {
-  const err = e as { code?: string; message?: string };
-  return err?.code ? `${err.code}: ${err.message}` : String(err?.message ?? e);
+  const err = e as { code?: unknown; name?: string; message?: string };
+  if (typeof err?.code === "string" && err.code) return `${err.code}: ${err.message}`;
+  if (e instanceof DOMException) return `${err.name}: ${err.message}`;
+  return String(err?.message ?? e);
 }
 
-async function fetchBytes(url: string): Promise<Uint8Array> {
-  const r = await fetch(url);
+/** An error about a file: the package names parsed bytes "<bytes>" (its parsers are given no
+ * name), so the page puts the file's name there, or in front. */
+function describeFile(e: unknown, name: string): string {
+  const d = describe(e);
+  return d.includes("<bytes>") ? d.replace("<bytes>", name) : `${name}: ${d}`;
+}
+
+function note(id: string, text: string) {
+  const p = document.querySelector(`.note[data-for="${id}"]`);
+  if (p) p.textContent = text;
+}
+
+/** Empties file inputs (and their notes and errors) whose file is no longer what the page
+ * uses: a sample or another observation replaced it. */
+function resetFileInputs(...ids: string[]) {
+  for (const id of ids) {
+    ($(id) as HTMLInputElement).value = "";
+    note(id, "");
+    fieldError(id, "");
+  }
+}
+
+const abortError = () => new DOMException("the job was cancelled", "AbortError");
+
+async function fetchBytes(url: string, signal?: AbortSignal): Promise<Uint8Array> {
+  const r = await fetch(url, { signal });
   if (!r.ok) throw new Error(`${url}: HTTP ${r.status}`);
   return new Uint8Array(await r.arrayBuffer());
 }
@@ -88,11 +136,39 @@ function parseCamera(text: string, imId: number): Camera {
   return { K, depthScale: Number(entry.depth_scale ?? 1) };
 }
 
-function cameraFromForm(): Camera | null {
-  const v = (id: string) => Number(($(id) as HTMLInputElement).value);
-  const [fx, fy, cx, cy, s] = [v("fx"), v("fy"), v("cx"), v("cy"), v("depth-scale")];
-  if (![fx, fy, cx, cy, s].every((x) => Number.isFinite(x)) || fx <= 0 || fy <= 0 || s <= 0) return null;
+/** The image id of the depth image (the key in scene_camera.json / scene_gt.json). */
+function imageId(): number {
+  return Number(($("im-id") as HTMLInputElement).value);
+}
+
+/** The intrinsics form as a camera. The form is what the run uses (a camera file fills it), so
+ * a bad field is an error naming it, never silently replaced by the file's value. */
+function cameraFromForm(): Camera {
+  const raw = (id: string) => ($(id) as HTMLInputElement).value.trim();
+  if (["fx", "fy", "cx", "cy"].every((id) => raw(id) === ""))
+    throw new Error("the camera intrinsics are missing: load scene_camera.json or fill fx, fy, cx, cy");
+  const read = (id: string, label: string, what: string, positive: boolean) => {
+    const r = raw(id);
+    if (r === "") throw new Error(`${label} is empty: fill it (${what}) or load scene_camera.json`);
+    const x = Number(r);
+    if (!Number.isFinite(x) || (positive && x <= 0)) throw new Error(`${label} must be a ${positive ? "positive" : "finite"} number (${what}), not ${r}`);
+    return x;
+  };
+  const fx = read("fx", "fx", "focal length in pixels", true);
+  const fy = read("fy", "fy", "focal length in pixels", true);
+  const cx = read("cx", "cx", "principal point in pixels", false);
+  const cy = read("cy", "cy", "principal point in pixels", false);
+  const s = read("depth-scale", "depth scale", "model units per depth unit", true);
   return { K: [fx, 0, cx, 0, fy, cy, 0, 0, 1], depthScale: s };
+}
+
+/** The form's camera for drawing (null while a field is bad: nothing is projected then). */
+function shownCamera(): Camera | null {
+  try {
+    return cameraFromForm();
+  } catch {
+    return null;
+  }
 }
 
 function fillForm(c: Camera) {
@@ -108,8 +184,7 @@ function fillForm(c: Camera) {
 function scenePoints(): Float32Array {
   if (state.cloud) return state.cloud;
   if (!state.depth) throw new Error("load a depth PNG (with its camera) or a point cloud first");
-  const cam = cameraFromForm() ?? state.camera;
-  if (!cam) throw new Error("the camera intrinsics are missing: load scene_camera.json or fill fx, fy, cx, cy");
+  const cam = cameraFromForm();
   if (state.mask && state.mask.length !== state.depth.width * state.depth.height)
     throw new Error(`the mask is not the depth image's size (${state.depth.width}×${state.depth.height})`);
   return depthToPoints(state.depth, { K: cam.K, depthScale: cam.depthScale, mask: state.mask ?? undefined });
@@ -125,32 +200,85 @@ function copyMesh(m: Mesh): Mesh {
   return { kind: "mesh", vertices: m.vertices.slice(), triangles: m.triangles.slice() };
 }
 
+/** The observed points in the 3D view; a bad intrinsics field is said next to the form. */
 function showObservation() {
+  fieldError("intrinsics", "");
   const view = state.view;
   if (!view) return;
   let pts: Float32Array;
   try {
     pts = scenePoints();
-  } catch {
+  } catch (e) {
+    if (state.depth && !state.cloud) fieldError("intrinsics", describe(e));
     return;
   }
-  const cam = cameraFromForm() ?? state.camera;
+  // A depth capture is seen from its sensor; a cloud is framed on its own extent (the view).
+  const cam = state.cloud ? null : shownCamera();
   const fyOverH = cam && state.depth ? cam.K[4] / state.depth.height : undefined;
-  const d = state.diameter ?? 100;
-  view.setObserved(pts, d / 80, fyOverH);
+  view.setObserved(pts, fyOverH);
+}
+
+/**
+ * Forgets the shown result — pose, matches, result table, progress, the posed model in 3D
+ * and over the image — so that nothing of an earlier run stays beside a new run, a failure
+ * or new inputs (a "141°" under an error message reads as this run's).
+ */
+function clearResult() {
+  state.pose = null;
+  state.matches = null;
+  for (const id of RESULT_FIELDS) $(id).textContent = "";
+  ($("progress") as HTMLProgressElement).value = 0;
+  state.view?.setBefore(null);
+  state.view?.setAfter(null);
+  showMatches();
+  drawOverlay();
+}
+
+/** The model or the observation changed: an earlier pose, and a result still to come from a
+ * running job, belong to the old inputs. The gizmo goes off (it moved the old pose). */
+function inputsChanged() {
+  state.inputs++;
+  const gizmo = $("gizmo") as HTMLInputElement;
+  if (gizmo.checked) {
+    gizmo.checked = false;
+    state.view?.setGizmo(false, () => {});
+  }
+  clearResult();
 }
 
 async function ensureWorker(): Promise<RegistrarWorker> {
   const backend = ($("backend") as HTMLSelectElement).value as "cpu" | "webgpu";
   if (state.worker && state.workerBackend === backend) return state.worker;
+  // A new worker starts with the bundled weights: fine-tuning done in the old one is lost.
+  const droppedTuning = state.worker !== null && state.tuned;
   if (state.worker) await state.worker.free().catch(() => {});
   state.worker = null;
+  state.tuned = false;
   setStatus(`starting the ${backend} registrar`);
-  state.worker = await RegistrarWorker.create({ backend, fallback: "cpu" });
+  const w = await RegistrarWorker.create({ backend, fallback: "cpu" });
+  state.worker = w;
   state.workerBackend = backend;
-  const got = (state.worker as unknown as { backend?: string }).backend;
-  if (got && got !== backend) $("backend-note").textContent = `WebGPU did not start; running on ${got}.`;
-  return state.worker;
+  const notes: string[] = [];
+  if (w.backend !== backend) notes.push(`WebGPU did not start (${w.fallbackReason ?? "the package gave no reason"}); running on ${w.backend}.`);
+  if (droppedTuning) notes.push(`The ${w.backend} registrar started with the bundled weights: the fine-tuned weights of the previous backend were dropped (fine-tune again to use them).`);
+  state.workerNotes = notes;
+  showBackendNote(notes);
+  return w;
+}
+
+/** The note under the backend selector: `notes`, after the page's own (no WebGPU here). */
+function showBackendNote(notes: string[]) {
+  $("backend-note").textContent = ["gpu" in navigator ? "" : NO_GPU_NOTE, ...notes].filter(Boolean).join(" ");
+}
+
+/** A new selection: the note about the other backend goes, and a switch that will drop
+ * fine-tuned weights says so before the next run does it. */
+function backendSelected() {
+  const backend = ($("backend") as HTMLSelectElement).value;
+  if (state.worker && backend === state.workerBackend) return showBackendNote(state.workerNotes);
+  showBackendNote(state.worker && state.tuned
+    ? [`Switching to ${backend} starts a new registrar with the bundled weights at the next run: the fine-tuned weights will be dropped.`]
+    : []);
 }
 
 function methodOptions(value: string): { method: string; refine: "icp" | "icp-flips" | "none" } {
@@ -172,8 +300,26 @@ function showResult(r: { cameraFromModel: Float32Array; rotation: number[]; tran
   $("fitness").textContent = `${r.fitness.toFixed(3)} / ${r.inliers}`;
   $("confidence").textContent = r.confidence === undefined ? "" :
     `${r.confidence.toFixed(2)}${r.lowConfidence ? " — low: check this pose" : ""}`;
-  $("timings").textContent = Object.entries(r.timingsMs).map(([k, v]) => `${k} ${v.toFixed(0)}`).join(", ");
+  $("timings").textContent = formatTimings(r.timingsMs);
   showPose(r.cameraFromModel);
+}
+
+/**
+ * The stage times. `fpfh` and `verify` are parts of `method` (the package's timingsMs); under
+ * a learned method's default `verify: "icp"` the ICP of each hypothesis runs in `verify`, so
+ * `refine` is near 0 although ICP moved the pose: said so, instead of a bare "refine 0".
+ */
+function formatTimings(t: Record<string, number>): string {
+  const ms = (k: string) => t[k].toFixed(0);
+  const parts = [t.fpfh !== undefined ? `FPFH ${ms("fpfh")}` : "", t.verify !== undefined ? `verify ${ms("verify")}, its ICP included` : ""].filter(Boolean);
+  const out: string[] = [];
+  for (const k of Object.keys(t)) {
+    if (k === "fpfh" || k === "verify") continue;
+    if (k === "method" && parts.length) out.push(`method ${ms(k)} (of which ${parts.join("; ")})`);
+    else if (k === "refine" && t.verify !== undefined && t.refine < 1) out.push(`refine ${ms(k)} (the ICP ran in verify)`);
+    else out.push(`${k} ${ms(k)}`);
+  }
+  return out.join(", ");
 }
 
 function showPose(m: Float32Array) {
@@ -181,6 +327,8 @@ function showPose(m: Float32Array) {
   $("bop-r").textContent = R.map((x: number) => x.toFixed(5)).join(" ");
   $("bop-t").textContent = t.map((x: number) => x.toFixed(3)).join(" ");
   $("pose").textContent = Array.from(m).map((x) => String(Number(x.toPrecision(7)))).join(" ");
+  // Only the ground truth of this model's object (pickGt): another object's would score it
+  // against the wrong pose.
   if (state.gt && state.mesh) {
     const mesh = modelMesh();
     const rot = rotationErrorDeg(m, state.gt.cameraFromModel);
@@ -200,10 +348,15 @@ function showPose(m: Float32Array) {
 /** The posed model's surface samples projected onto the RGB (or the depth) image. */
 function drawOverlay() {
   const canvas = $("overlay") as HTMLCanvasElement;
-  const cam = cameraFromForm() ?? state.camera;
+  const cam = shownCamera();
   const w = state.rgb?.width ?? state.depth?.width ?? 0;
   const h = state.rgb?.height ?? state.depth?.height ?? 0;
-  if (!w || !h) return;
+  setOverlayPosed(false);
+  if (!w || !h) {
+    // No image (a point cloud observation): no stale picture either.
+    canvas.width = canvas.height = 0;
+    return;
+  }
   canvas.width = w;
   canvas.height = h;
   const g = canvas.getContext("2d")!;
@@ -219,6 +372,7 @@ function drawOverlay() {
     g.putImageData(img, 0, 0);
   }
   if (!cam || !state.pose || !state.mesh) return;
+  setOverlayPosed(true);
   const samples = sampleSurface(modelMesh(), 6000, 0).points as Float32Array;
   g.fillStyle = "rgba(255, 150, 40, 0.55)";
   const [fx, , cx, , fy, cy] = cam.K;
@@ -229,119 +383,216 @@ function drawOverlay() {
   }
 }
 
-/** Runs one job at a time (a second is refused with a message), with the cancel button
- * wired to its signal; errors and cancellation end in the status line. */
-async function job(body: (signal: AbortSignal) => Promise<void>) {
+/** For tests: whether the overlay shows a posed model. */
+function setOverlayPosed(on: boolean) {
+  (window as unknown as { __overlayPosed: boolean }).__overlayPosed = on;
+}
+
+/** Runs one job at a time (a second is refused with a message, which goes when the running
+ * one ends), with the cancel button wired to its signal; errors and cancellation end in the
+ * status line, with the progress bar back at 0. Resolves to whether the job succeeded. */
+async function job(body: (signal: AbortSignal) => Promise<void>): Promise<boolean> {
   if (state.running) {
-    $("error-message").textContent = "a job is running: wait for it or cancel it first";
-    return;
+    $("error-message").textContent = BUSY;
+    return false;
   }
   clearErrors();
   const controller = new AbortController();
   state.running = controller;
+  let ended = () => {};
+  state.ended = new Promise((resolve) => (ended = resolve));
   ($("cancel") as HTMLButtonElement).disabled = false;
   try {
     await body(controller.signal);
+    return true;
   } catch (e) {
+    ($("progress") as HTMLProgressElement).value = 0;
     const err = e as { name?: string; code?: string };
     if (err?.name === "AbortError" || err?.code === "ABORTED") setStatus("cancelled");
     else {
       $("error-message").textContent = describe(e);
       setStatus("error");
     }
+    return false;
   } finally {
     state.running = null;
     ($("cancel") as HTMLButtonElement).disabled = true;
+    if ($("error-message").textContent === BUSY) $("error-message").textContent = "";
+    ended();
   }
 }
 
-/** The registration itself, inside a `job`. */
-async function register(kind: "run" | "refine", signal: AbortSignal) {
-  const progress = $("progress") as HTMLProgressElement;
-  progress.value = 0;
-  const mesh = modelMesh();
-  const scene = scenePoints();
-  const w = await ensureWorker();
-  const value = kind === "refine" ? "icp" : ($("method") as HTMLSelectElement).value;
-  setStatus(`running ${value}`);
-  const onProgress = (e: { stage: string; step: number; steps: number }) => {
-    progress.value = e.step / Math.max(e.steps, 1);
-    // The last event's stage is "done" while the result is still to be shown: the status
-    // says "done" only once the job has ended.
-    setStatus(`running ${value}: ${e.stage === "done" ? "finishing" : e.stage}`);
-  };
-  const t0 = performance.now();
-  let r;
-  if (value === "icp") {
-    const init = state.pose ?? null;
-    if (!init) throw new Error("ICP refines the shown pose: run a global method or move the model with the gizmo first");
-    state.view?.setBefore(init);
-    r = await w.refinePose(copyMesh(mesh), scene.slice(), { initCameraFromModel: init, signal, onProgress });
-  } else {
-    const o = methodOptions(value);
-    state.view?.setBefore(null);
-    r = await w.register(copyMesh(mesh), scene.slice(), { method: o.method as "bpnet", refine: o.refine, signal, onProgress });
+/** Cancels the running job, if any, and waits for its end (its result is dropped). */
+async function cancelRunning() {
+  while (state.running) {
+    state.running.abort();
+    await state.ended;
   }
-  progress.value = 1;
-  showResult(r as never);
-  (window as unknown as { __lastRunMs: number }).__lastRunMs = performance.now() - t0;
-  setStatus(`${value}: done`);
+}
+
+/** A result may be shown only for the inputs it was computed from, and not after a cancel
+ * (the worker may have finished just before the abort reached it). */
+function checkCurrent(signal: AbortSignal, since: number) {
+  if (signal.aborted) throw abortError();
+  if (state.inputs !== since)
+    throw new Error("the model or the observation changed during the run: its result was dropped (run again)");
+}
+
+/** The registration itself, inside a `job`; `since`: the inputs' version its result is for
+ * (a fine-tune passes the one of its own start). */
+async function register(kind: "run" | "refine", signal: AbortSignal, since = state.inputs) {
+  const value = kind === "refine" ? "icp" : ($("method") as HTMLSelectElement).value;
+  // ICP starts from the shown pose: taken before the result is cleared, and shown again when
+  // the refinement ends without a pose (it may be the user's, set with the gizmo).
+  const init = value === "icp" ? state.pose : null;
+  if (value === "icp" && !init) throw new Error("ICP refines the shown pose: run a global method or move the model with the gizmo first");
+  clearResult();
+  const progress = $("progress") as HTMLProgressElement;
+  try {
+    const mesh = modelMesh();
+    const scene = scenePoints();
+    const w = await ensureWorker();
+    setStatus(`running ${value}`);
+    const onProgress = (e: { stage: string; step: number; steps: number }) => {
+      progress.value = e.step / Math.max(e.steps, 1);
+      // The last event's stage is "done" while the result is still to be shown: the status
+      // says "done" only once the job has ended.
+      setStatus(`running ${value}: ${e.stage === "done" ? "finishing" : e.stage}`);
+    };
+    const t0 = performance.now();
+    let r;
+    if (init) {
+      state.view?.setBefore(init);
+      r = await w.refinePose(copyMesh(mesh), scene.slice(), { initCameraFromModel: init, signal, onProgress });
+    } else {
+      const o = methodOptions(value);
+      r = await w.register(copyMesh(mesh), scene.slice(), { method: o.method as "bpnet", refine: o.refine, signal, onProgress });
+    }
+    checkCurrent(signal, since);
+    progress.value = 1;
+    showResult(r as never);
+    (window as unknown as { __lastRunMs: number }).__lastRunMs = performance.now() - t0;
+    setStatus(`${value}: done`);
+  } catch (e) {
+    if (init && state.inputs === since) keepPose(init);
+    throw e;
+  }
+}
+
+/** Shows `m` as the current pose again (a refinement from it failed or was cancelled). */
+function keepPose(m: Float32Array) {
+  state.pose = m;
+  state.view?.setBefore(null);
+  state.view?.setAfter(m);
+  showPose(m);
 }
 
 const runRegistration = (kind: "run" | "refine") => job((signal) => register(kind, signal));
 
-async function loadSample(obj: number) {
-  clearErrors();
+/** Loads sample object `obj` as a job. A running job is cancelled first: its result would be
+ * drawn with the new mesh and scored against the new object's ground truth. */
+async function loadSample(obj: number): Promise<boolean> {
+  if (state.running) setStatus(`cancelling the running job to load object ${obj}`);
+  await cancelRunning();
+  return job((signal) => sampleInto(obj, signal));
+}
+
+async function fetchText(url: string, signal: AbortSignal): Promise<string> {
+  const r = await fetch(url, { signal });
+  if (!r.ok) throw new Error(`${url}: HTTP ${r.status}`);
+  return r.text();
+}
+
+async function sampleInto(obj: number, signal: AbortSignal) {
   setStatus(`loading the LM-O sample, object ${obj}`);
   const s = `${SAMPLE}/test/000002`;
-  const [meshBytes, depthBytes, camText, gtText, infoText] = await Promise.all([
-    fetchBytes(`${SAMPLE}/models/obj_${String(obj).padStart(6, "0")}.ply`),
-    fetchBytes(`${s}/depth/000003.png`),
-    fetch(`${s}/scene_camera.json`).then((r) => r.text()),
-    fetch(`${s}/scene_gt.json`).then((r) => r.text()),
-    fetch(`${SAMPLE}/models/models_info.json`).then((r) => r.text()),
+  const [meshBytes, depthBytes, camText, gtText, infoText, rgb] = await Promise.all([
+    fetchBytes(`${SAMPLE}/models/obj_${String(obj).padStart(6, "0")}.ply`, signal),
+    fetchBytes(`${s}/depth/000003.png`, signal),
+    fetchText(`${s}/scene_camera.json`, signal),
+    fetchText(`${s}/scene_gt.json`, signal),
+    fetchText(`${SAMPLE}/models/models_info.json`, signal),
+    fetchBytes(`${s}/rgb/000003.png`, signal)
+      .then((b) => createImageBitmap(new Blob([b], { type: "image/png" })))
+      .catch(() => null),
   ]);
-  state.mesh = loadMesh(meshBytes, "ply") as Mesh;
+  if (signal.aborted) throw abortError();
+  // From here on all is synchronous: a cancelled load has changed nothing.
+  const mesh = loadMesh(meshBytes, "ply") as Mesh;
+  const depth = readDepthPng(depthBytes) as Depth;
+  const camera = parseCamera(camText, 3);
+  const info = JSON.parse(infoText)[String(obj)];
+  state.gtFile = JSON.parse(gtText);
+  state.mesh = mesh;
   state.meshUnitScale = 1;
   ($("model-unit") as HTMLSelectElement).value = "mm";
-  state.depth = readDepthPng(depthBytes) as Depth;
-  state.camera = parseCamera(camText, 3);
-  fillForm(state.camera);
+  state.depth = depth;
+  state.cloud = null;
+  state.rgb = rgb;
+  state.cameraText = camText;
+  fillForm(camera);
   ($("im-id") as HTMLInputElement).value = "3";
-  state.gtFile = JSON.parse(gtText);
-  const info = JSON.parse(infoText)[String(obj)];
   state.diameter = info?.diameter ?? null;
   state.symmetric = Boolean(info?.symmetries_discrete || info?.symmetries_continuous);
+  ($("obj-id") as HTMLInputElement).value = String(obj);
   state.objId = obj;
-  state.cloud = null;
   pickGt();
   // The sample has no mask_visib/: the object's visible mask as the BOP toolkit computes it
   // from the ground truth (a labelling tool would use a segmentation instead).
   state.mask = state.gt
-    ? (visibleMask(state.mesh, state.depth, { K: state.camera.K, depthScale: state.camera.depthScale, cameraFromModel: state.gt.cameraFromModel, delta: 15 }) as Uint8Array)
+    ? (visibleMask(mesh, depth, { K: camera.K, depthScale: camera.depthScale, cameraFromModel: state.gt.cameraFromModel, delta: 15 }) as Uint8Array)
     : null;
-  try {
-    const rgb = await fetchBytes(`${s}/rgb/000003.png`);
-    state.rgb = await createImageBitmap(new Blob([rgb], { type: "image/png" }));
-  } catch {
-    state.rgb = null;
-  }
-  state.pose = null;
-  state.matches = null;
-  showMatches();
-  state.view?.setModel(state.mesh);
-  state.view?.setAfter(null);
-  state.view?.setBefore(null);
+  state.maskOf = state.gt ? obj : null;
+  // The file inputs would still name files the sample has replaced.
+  resetFileInputs(...FILE_INPUTS);
+  inputsChanged();
+  state.view?.setModel(mesh);
   showObservation();
-  drawOverlay();
   setStatus("sample loaded");
 }
 
+/**
+ * The ground truth of the model's object in the chosen image, or none. Never another
+ * object's: a model whose object is unknown (an uploaded mesh with no "object id") gets no
+ * ground-truth errors rather than the first entry's.
+ */
 function pickGt() {
-  const imId = Number(($("im-id") as HTMLInputElement).value);
-  const list = state.gtFile?.[String(imId)];
-  const entry = list?.find((o) => state.objId == null || o.obj_id === state.objId) ?? list?.[0];
+  const list = state.gtFile?.[String(imageId())];
+  const entry = state.objId == null ? undefined : list?.find((o) => o.obj_id === state.objId);
   state.gt = entry ? { cameraFromModel: poseFromBop(entry.cam_R_m2c, entry.cam_t_m2c), objId: entry.obj_id } : null;
+  $("gt-note").textContent = gtNote();
+}
+
+/** Which ground truth the errors are computed against, or why there are none. */
+function gtNote(): string {
+  const im = imageId();
+  if (state.gt) return `object ${state.gt.objId} in image ${im} (the errors are against it)`;
+  if (!state.gtFile) return "none loaded: no errors are computed";
+  if (!state.gtFile[String(im)]) return `none for image ${im}: no errors are computed`;
+  if (state.objId == null) return "no ground truth for this model: its object id is unknown (set \"object id\" by the model)";
+  return `none for object ${state.objId} in image ${im}: no errors are computed`;
+}
+
+/** The object id of a BOP model file name (obj_000006.ply → 6), or null. */
+function bopObjectId(name: string): number | null {
+  const m = /^obj_0*(\d+)\.[a-z]+$/i.exec(name);
+  return m ? Number(m[1]) : null;
+}
+
+/**
+ * The model's object is `id` (null: unknown): its ground truth is picked, and a mask that was
+ * computed from another object's ground truth goes. Returns a note saying what was dropped.
+ */
+function setObject(id: number | null): string {
+  state.objId = id;
+  pickGt();
+  if (state.maskOf === null || state.maskOf === id) return "";
+  const was = state.maskOf;
+  state.mask = null;
+  state.maskOf = null;
+  inputsChanged();
+  showObservation();
+  return `The mask of object ${was} (computed from its ground truth) was dropped: the whole depth image is the observation now (load a mask PNG to restrict it).`;
 }
 
 function download(name: string, text: string) {
@@ -352,18 +603,39 @@ function download(name: string, text: string) {
   URL.revokeObjectURL(a.href);
 }
 
+/** A new depth image or point cloud replaces the other, with what came with it. */
+function dropObservationExtras(keep: "depth" | "cloud"): string {
+  const dropped = [state.mask ? "mask" : "", state.rgb ? "RGB" : "", keep === "cloud" && state.gtFile ? "ground truth" : ""].filter(Boolean);
+  state.mask = null;
+  state.maskOf = null;
+  state.rgb = null;
+  resetFileInputs("mask-file", "rgb-file", keep === "depth" ? "cloud-file" : "depth-file");
+  if (keep === "cloud") {
+    // A cloud's frame need not be the depth camera's: that image's ground truth does not
+    // score it (a scene_gt.json loaded after the cloud does).
+    state.depth = null;
+    state.gtFile = null;
+    resetFileInputs("gt-file");
+    pickGt();
+  } else state.cloud = null;
+  return dropped.length ? `The previous ${dropped.join(", ")} went with the old observation.` : "";
+}
+
 function bindFiles() {
-  const on = (id: string, f: (bytes: Uint8Array, name: string) => Promise<void> | void) => {
+  /** `f` loads the file; what it returns is a note shown under the input. */
+  const on = (id: string, f: (bytes: Uint8Array, name: string) => Promise<string | void> | string | void) => {
     const input = $(id) as HTMLInputElement;
     input.addEventListener("change", async () => {
       fieldError(id, "");
+      note(id, "");
       const bytes = await fileBytes(input);
       if (!bytes) return;
+      const name = input.files![0].name;
       try {
-        await f(bytes, input.files![0].name);
-        setStatus(`${input.files![0].name} loaded`);
+        note(id, (await f(bytes, name)) ?? "");
+        setStatus(`${name} loaded`);
       } catch (e) {
-        fieldError(id, `${input.files![0].name}: ${describe(e)}`);
+        fieldError(id, describeFile(e, name));
         setStatus("error");
       }
     });
@@ -374,22 +646,27 @@ function bindFiles() {
     state.mesh = loadMesh(b, format as "ply") as Mesh;
     state.diameter = null;
     state.symmetric = false;
-    state.objId = null;
-    state.pose = null;
+    inputsChanged();
     state.view?.setModel(modelMesh());
-    state.view?.setAfter(null);
+    // A BOP model file (obj_000006.ply) names its object, so its ground truth applies; any
+    // other file's object is unknown until "object id" is set.
+    const id = bopObjectId(name);
+    ($("obj-id") as HTMLInputElement).value = id === null ? "" : String(id);
+    const dropped = setObject(id);
+    return [id === null ? "Object id unknown: no ground-truth errors until you set it." : `Object ${id}, from the file name.`, dropped].filter(Boolean).join(" ");
   });
   on("depth-file", (b) => {
     state.depth = readDepthPng(b) as Depth;
-    state.cloud = null;
-    state.mask = null;
-    state.rgb = null;
+    const dropped = dropObservationExtras("depth");
+    inputsChanged();
     showObservation();
-    drawOverlay();
+    return dropped;
   });
   on("camera-file", (b) => {
-    state.camera = parseCamera(new TextDecoder().decode(b), Number(($("im-id") as HTMLInputElement).value));
-    fillForm(state.camera);
+    const text = new TextDecoder().decode(b);
+    fillForm(parseCamera(text, imageId()));
+    state.cameraText = text;
+    inputsChanged();
     showObservation();
   });
   on("mask-file", (b) => {
@@ -397,13 +674,18 @@ function bindFiles() {
     if (state.depth && (m.width !== state.depth.width || m.height !== state.depth.height))
       throw new Error(`the mask is ${m.width}×${m.height}, the depth image ${state.depth.width}×${state.depth.height}`);
     state.mask = m.data;
+    state.maskOf = null;
+    inputsChanged();
     showObservation();
   });
   on("cloud-file", (b, name) => {
     const format = ext(name);
     if (!["ply", "pcd"].includes(format)) throw new Error(`unknown cloud format .${format} (PLY, PCD)`);
     state.cloud = loadCloud(b, format as "ply") as Float32Array;
+    const dropped = dropObservationExtras("cloud");
+    inputsChanged();
     showObservation();
+    return dropped;
   });
   on("rgb-file", async (b, name) => {
     state.rgb = await createImageBitmap(new Blob([b], { type: ext(name) === "png" ? "image/png" : "image/jpeg" }));
@@ -412,21 +694,78 @@ function bindFiles() {
   on("gt-file", (b) => {
     state.gtFile = JSON.parse(new TextDecoder().decode(b));
     pickGt();
-    if (!state.gt) throw new Error(`no ground truth for image ${($("im-id") as HTMLInputElement).value}`);
+    if (!state.gtFile?.[String(imageId())]) throw new Error(`no ground truth for image ${imageId()} in this file`);
     if (state.pose) showPose(state.pose);
   });
   ($("model-unit") as HTMLSelectElement).addEventListener("change", (e) => {
     state.meshUnitScale = (e.target as HTMLSelectElement).value === "m" ? 1000 : 1;
+    inputsChanged();
     if (state.mesh) state.view?.setModel(modelMesh());
   });
 }
 
+/** The form fields that are not files: intrinsics, image id, object id. */
+function bindFields() {
+  for (const id of ["fx", "fy", "cx", "cy", "depth-scale"])
+    $(id).addEventListener("change", () => {
+      // New intrinsics move the back-projected points: the shown pose was for the old ones.
+      inputsChanged();
+      showObservation();
+    });
+  $("im-id").addEventListener("change", imageChanged);
+  $("obj-id").addEventListener("change", () => {
+    fieldError("obj-id", "");
+    const raw = ($("obj-id") as HTMLInputElement).value.trim();
+    const id = raw === "" ? null : Number(raw);
+    if (id !== null && (!Number.isInteger(id) || id < 1)) {
+      fieldError("obj-id", `object id must be a whole number from 1 (the BOP obj_id), not ${raw}`);
+      return;
+    }
+    note("model-file", setObject(id));
+    if (state.pose) showPose(state.pose);
+  });
+}
+
+/** "image" is the loaded depth image's id: it selects that image's camera (from the camera
+ * file) and ground truth. */
+function imageChanged() {
+  fieldError("im-id", "");
+  const raw = ($("im-id") as HTMLInputElement).value.trim();
+  const id = Number(raw);
+  if (raw === "" || !Number.isInteger(id) || id < 0) {
+    fieldError("im-id", `image must be a whole number from 0 (an image id of scene_camera.json / scene_gt.json), not ${raw || "empty"}`);
+    return;
+  }
+  if (state.cameraText) {
+    try {
+      fillForm(parseCamera(state.cameraText, id));
+    } catch (e) {
+      fieldError("im-id", `the camera file: ${describe(e)}`);
+    }
+  }
+  pickGt();
+  inputsChanged();
+  showObservation();
+}
+
+/** The iterations field, 1 to 500 (0 or an empty field is refused, not replaced). */
+function fineTuneIterations(): number {
+  const raw = ($("ft-iters") as HTMLInputElement).value.trim();
+  const n = Number(raw);
+  if (raw === "" || !Number.isInteger(n) || n < 1 || n > 500)
+    throw new Error(`fine-tune iterations must be a whole number from 1 to 500, not ${raw || "empty"}`);
+  return n;
+}
+
 /** Fine-tunes on the loaded mesh with a live loss chart, then registers again. */
 const fineTune = () => job(async (signal) => {
+  const iters = fineTuneIterations();
+  const since = state.inputs;
+  clearResult();
   const chart = $("loss-chart") as HTMLCanvasElement;
   const g = chart.getContext("2d")!;
+  g.clearRect(0, 0, chart.width, chart.height);
   const losses: number[] = [];
-  const iters = Math.max(1, Math.min(500, Number(($("ft-iters") as HTMLInputElement).value) || 20));
   const w = await ensureWorker();
   setStatus(`fine-tuning: 0 / ${iters}`);
   await w.trainer({
@@ -450,8 +789,17 @@ const fineTune = () => job(async (signal) => {
       g.stroke();
     },
   } as never);
-  await register("run", signal);
+  state.tuned = true;
+  await register("run", signal, since);
 });
+
+/** TEASER++ and FGR are not broken on the sample, only weak there: said under the selector. */
+function methodSelected() {
+  const m = ($("method") as HTMLSelectElement).value;
+  $("method-note").textContent = /^(teaser|fgr)/.test(m)
+    ? "TEASER++ and FGR match FPFH features of the whole model against a partial, noisy, occluded view: on the bundled LM-O frame they find the pose for few objects (BENCHMARKS.md), which is expected, not a fault. BPNet, PPF or RANSAC + ICP do better there."
+    : "";
+}
 
 async function main() {
   const sel = $("object") as HTMLSelectElement;
@@ -463,8 +811,8 @@ async function main() {
   if (!("gpu" in navigator)) {
     const opt = ($("backend") as HTMLSelectElement).querySelector('option[value="webgpu"]') as HTMLOptionElement;
     opt.disabled = true;
-    $("backend-note").textContent = "WebGPU compute is unavailable here (navigator.gpu is missing: another browser, or a page not served from localhost/https); registration runs on the CPU.";
   }
+  showBackendNote([]);
   await init();
   state.view = await View.create($("three"));
   $("renderer-note").textContent = !state.view.isWebGPU
@@ -475,13 +823,19 @@ async function main() {
   (window as unknown as { __renderer: string }).__renderer = state.view.isWebGPU ? "webgpu" : "webgl2";
   (window as unknown as { __presentation: string }).__presentation = View.presentation;
   (window as unknown as { __litPixels: () => Promise<number> }).__litPixels = async () => (await state.view?.litPixels()) ?? 0;
+  (window as unknown as { __observed: () => unknown }).__observed = () => state.view?.observedStats() ?? null;
+  (window as unknown as { __gizmoMode: () => string }).__gizmoMode = () => state.view?.gizmoMode ?? "";
   bindFiles();
-  $("load-sample").addEventListener("click", () => loadSample(Number(sel.value)).catch((e) => { console.error(e?.stack ?? e); $("error-message").textContent = describe(e); setStatus("error"); }));
+  bindFields();
+  $("load-sample").addEventListener("click", () => void loadSample(Number(sel.value)));
   sel.addEventListener("change", () => $("load-sample").click());
   $("run-button").addEventListener("click", () => void runRegistration("run"));
   $("refine").addEventListener("click", () => void runRegistration("refine"));
   $("cancel").addEventListener("click", () => state.running?.abort());
   $("finetune").addEventListener("click", () => void fineTune());
+  $("backend").addEventListener("change", backendSelected);
+  $("method").addEventListener("change", methodSelected);
+  methodSelected();
   $("show-matches").addEventListener("change", showMatches);
   (window as unknown as { __matchLines: () => number }).__matchLines = () => (state.matches && ($("show-matches") as HTMLInputElement).checked ? state.matches.length / 6 : 0);
   ($("gizmo") as HTMLInputElement).addEventListener("change", (e) => {
@@ -509,11 +863,15 @@ async function main() {
   });
   $("export-bop").addEventListener("click", () => {
     if (!state.pose) return;
+    if (state.objId == null) {
+      $("error-message").textContent = "the model's object id is unknown: set \"object id\" by the model to export a scene_gt.json entry";
+      return;
+    }
     const { rotation: R, translation: t } = poseToBop(state.pose);
     const im = ($("im-id") as HTMLInputElement).value;
-    download("scene_gt.json", JSON.stringify({ [im]: [{ cam_R_m2c: R, cam_t_m2c: t, obj_id: state.objId ?? 1 }] }, null, 1));
+    download("scene_gt.json", JSON.stringify({ [im]: [{ cam_R_m2c: R, cam_t_m2c: t, obj_id: state.objId }] }, null, 1));
   });
-  await loadSample(5);
+  if (!(await loadSample(5))) return;
   ensureWorker().then(() => setStatus("ready")).catch((e) => { $("error-message").textContent = describe(e); setStatus("error"); });
 }
 

@@ -70,6 +70,8 @@ export class View {
     });
     this.scene.add(this.gizmo.getHelper());
     window.addEventListener("keydown", (e) => {
+      // Typing an "r" or a "t" into a form field is not a gizmo command.
+      if (View.isFormField(e.target)) return;
       if (e.key === "r") this.gizmo.setMode("rotate");
       if (e.key === "t") this.gizmo.setMode("translate");
     });
@@ -77,6 +79,11 @@ export class View {
     this.controls.addEventListener("change", () => this.requestRender());
     this.gizmo.addEventListener("change", () => this.requestRender());
     this.resize();
+  }
+
+  private static isFormField(t: EventTarget | null): boolean {
+    return t instanceof HTMLInputElement || t instanceof HTMLSelectElement || t instanceof HTMLTextAreaElement ||
+      (t instanceof HTMLElement && t.isContentEditable);
   }
 
   private pending = false;
@@ -210,7 +217,12 @@ export class View {
    */
   private static async checkedWebGPU(): Promise<THREE.WebGPURenderer | null> {
     const renderer = new THREE.WebGPURenderer({ antialias: true });
-    await renderer.init();
+    try {
+      await renderer.init();
+    } catch (e) {
+      View.fallbackReason = `WebGPU did not initialise (${String((e as Error)?.message ?? e)})`;
+      return null;
+    }
     const watched = View.watchedDevice(renderer);
     if (!watched) return renderer;
     let failed: string | null = null;
@@ -245,6 +257,16 @@ export class View {
     if (!backend.isWebGPUBackend || !device) return null;
     let lost: string | null = null;
     device.lost.then((info) => (lost = `${info.reason}: ${info.message}`));
+    // three calls popErrorScope without a catch (WebGPUPipelineUtils): once the device is lost
+    // the promise rejects ("Instance dropped in popErrorScope") and would escape as an
+    // unhandled rejection on every page load. Such a rejection is a loss: record it and
+    // report no validation error, so the caller falls back as it does for a lost device.
+    const pop = device.popErrorScope.bind(device);
+    device.popErrorScope = () =>
+      pop().catch((e: unknown) => {
+        lost ??= `popErrorScope failed: ${String((e as Error)?.message ?? e)}`;
+        return null;
+      });
     return { device, lost: () => lost };
   }
 
@@ -285,35 +307,73 @@ export class View {
   /** At most this many observed points are drawn (evenly thinned beyond). */
   static readonly MAX_DRAWN_POINTS = 20_000;
 
-  /** The observed points (camera frame), as small instanced cubes (WebGPU has no point size). */
-  setObserved(all: Float32Array, pointSize: number, fyOverHeight?: number) {
+  /**
+   * The observed points (camera frame), as small instanced cubes (WebGPU has no point size)
+   * sized from the points' own spacing. `fyOverHeight` (a depth capture's fy / image height):
+   * the view looks from the sensor, the origin, with the sensor's field of view; without it
+   * (a point cloud, whose frame need not have the sensor at the origin — a model file, a scan)
+   * it frames the points' bounding box from its −Z side.
+   */
+  setObserved(all: Float32Array, fyOverHeight?: number) {
     // The old instances are only removed: disposing a geometry that three's WebGPU backend
     // has drawn throws in r187 ("Invalid unregisterToken"), so one unit cube is shared.
     if (this.observed) this.root.remove(this.observed);
     const stride = Math.max(1, Math.ceil(all.length / 3 / View.MAX_DRAWN_POINTS));
     const points = stride === 1 ? all : all.filter((_, i) => Math.floor(i / 3) % stride === 0);
     const n = points.length / 3;
+    const box = new THREE.Box3();
+    const p = new THREE.Vector3();
+    for (let i = 0; i < n; i++) box.expandByPoint(p.set(points[3 * i], points[3 * i + 1], points[3 * i + 2]));
+    const radius = n ? Math.max(box.getSize(new THREE.Vector3()).length() / 2, 1e-6) : 1;
+    const s = View.pointSize(points, radius);
+    const size = new THREE.Vector3(s, s, s);
     const inst = new THREE.InstancedMesh(View.cube, View.pointMaterial, Math.max(n, 1));
     const m = new THREE.Matrix4();
-    const c = new THREE.Vector3();
     const q = new THREE.Quaternion();
-    const size = new THREE.Vector3(pointSize, pointSize, pointSize);
-    const p = new THREE.Vector3();
+    const c = new THREE.Vector3();
     for (let i = 0; i < n; i++) {
       m.compose(p.set(points[3 * i], points[3 * i + 1], points[3 * i + 2]), q, size);
       inst.setMatrixAt(i, m);
-      c.x += points[3 * i] / n;
-      c.y += points[3 * i + 1] / n;
-      c.z += points[3 * i + 2] / n;
+      c.addScaledVector(p, 1 / n);
     }
     inst.count = n;
     inst.instanceMatrix.needsUpdate = true;
     this.observed = inst;
+    this.observedInfo = { points, pointSize: s, radius };
     this.root.add(inst);
-    // Look from the sensor (the origin) at the observation's centroid.
-    if (fyOverHeight) {
-      this.camera.fov = (2 * Math.atan(0.5 / fyOverHeight) * 180) / Math.PI;
+    if (fyOverHeight) this.lookFromSensor(c, fyOverHeight);
+    else this.frameBox(box.getCenter(new THREE.Vector3()), radius);
+    this.controls.update();
+    this.requestRender();
+  }
+
+  private observedInfo: { points: Float32Array; pointSize: number; radius: number } | null = null;
+
+  /** For tests: the share of the drawn observed points inside the view frustum, their cube
+   * edge and the radius of their bounding box. */
+  observedStats(): { inView: number; pointSize: number; radius: number } | null {
+    const o = this.observedInfo;
+    if (!o) return null;
+    this.root.updateMatrixWorld();
+    this.camera.updateMatrixWorld();
+    const p = new THREE.Vector3();
+    const n = o.points.length / 3;
+    let inside = 0;
+    for (let i = 0; i < n; i++) {
+      p.set(o.points[3 * i], o.points[3 * i + 1], o.points[3 * i + 2]).applyMatrix4(this.root.matrixWorld).project(this.camera);
+      if (Math.abs(p.x) <= 1 && Math.abs(p.y) <= 1 && Math.abs(p.z) <= 1) inside++;
     }
+    return { inView: n ? inside / n : 0, pointSize: o.pointSize, radius: o.radius };
+  }
+
+  /** The gizmo's mode ("translate" or "rotate"). */
+  get gizmoMode(): string {
+    return this.gizmo.mode;
+  }
+
+  /** From the sensor (the origin) at the observation's centroid `c` (camera frame). */
+  private lookFromSensor(c: THREE.Vector3, fyOverHeight: number) {
+    this.camera.fov = (2 * Math.atan(0.5 / fyOverHeight) * 180) / Math.PI;
     this.camera.near = Math.max(c.length() / 100, 0.001);
     this.camera.far = c.length() * 10 + 1;
     this.camera.updateProjectionMatrix();
@@ -321,8 +381,45 @@ export class View {
     const target = new THREE.Vector3(c.x, -c.y, -c.z); // the root's 180° turn about X
     this.controls.target.copy(target);
     this.camera.lookAt(target);
-    this.controls.update();
-    this.requestRender();
+  }
+
+  /** The whole sphere of `radius` about `center` (camera frame) in view, seen along the
+   * capture's +Z (as a sensor at −Z would see it). */
+  private frameBox(center: THREE.Vector3, radius: number) {
+    this.camera.fov = 45;
+    const dist = (1.15 * radius) / Math.sin((this.camera.fov * Math.PI) / 360);
+    this.camera.near = Math.max(dist / 1000, (dist - 2 * radius) / 2, 1e-6);
+    this.camera.far = dist + 4 * radius;
+    this.camera.updateProjectionMatrix();
+    const target = new THREE.Vector3(center.x, -center.y, -center.z); // the root's turn
+    this.camera.position.set(target.x, target.y, target.z + dist);
+    this.controls.target.copy(target);
+    this.camera.lookAt(target);
+  }
+
+  /**
+   * The cube edge for the drawn points: 1.2 × the median distance from up to 256 of them to
+   * their nearest neighbour (so a surface looks closed whatever its unit and density),
+   * between radius / 2000 and radius / 25.
+   */
+  private static pointSize(points: Float32Array, radius: number): number {
+    const n = points.length / 3;
+    if (n < 2) return radius / 50;
+    const probes = Math.min(256, n);
+    const nearest: number[] = [];
+    for (let k = 0; k < probes; k++) {
+      const i = Math.floor((k * n) / probes);
+      const [x, y, z] = [points[3 * i], points[3 * i + 1], points[3 * i + 2]];
+      let best = Infinity;
+      for (let j = 0; j < n; j++) {
+        const d = (points[3 * j] - x) ** 2 + (points[3 * j + 1] - y) ** 2 + (points[3 * j + 2] - z) ** 2;
+        if (d > 0 && d < best) best = d; // 0: the point itself, or a duplicate
+      }
+      if (best < Infinity) nearest.push(Math.sqrt(best));
+    }
+    nearest.sort((a, b) => a - b);
+    const median = nearest.length ? nearest[nearest.length >> 1] : radius / 50;
+    return Math.min(Math.max(1.2 * median, radius / 2000), radius / 25);
   }
 
   /** The model, shown at `before` (wireframe) and at `after` (solid) poses. */
