@@ -87,18 +87,6 @@ pub enum DepthError {
     },
     #[error("depth_scale is {0}; it must be finite and positive")]
     BadScale(f32),
-    /// The intrinsics' principal point lies outside the image: the camera and the image do
-    /// not belong together (a camera file of another resolution, or a resized image).
-    #[error(
-        "the camera's principal point ({cx}, {cy}) lies outside the {width}×{height} depth \
-         image: do the intrinsics belong to this image (same resolution)?"
-    )]
-    PrincipalPointOutside {
-        cx: f32,
-        cy: f32,
-        width: usize,
-        height: usize,
-    },
 }
 
 /// Options of [`depth_to_points`]. Units: `depth_scale` converts raw values into the
@@ -185,15 +173,6 @@ pub fn depth_to_points_with_pixels(
 ) -> Result<Backprojection, DepthError> {
     depth.check_len()?;
     let (w, h) = (depth.width, depth.height);
-    let inside = |c: f32, size: usize| (0.0..=size as f32).contains(&c);
-    if !(inside(k.cx, w) && inside(k.cy, h)) {
-        return Err(DepthError::PrincipalPointOutside {
-            cx: k.cx,
-            cy: k.cy,
-            width: w,
-            height: h,
-        });
-    }
     let scale = options.depth_scale;
     if !(scale.is_finite() && scale > 0.0) {
         return Err(DepthError::BadScale(scale));
@@ -234,6 +213,21 @@ pub fn depth_to_points_with_pixels(
         out.cloud.points.retain(keep);
     }
     Ok(out)
+}
+
+/// A warning when the intrinsics' principal point lies outside a `width`×`height` image: the
+/// camera and the image probably do not belong together (a camera file of another
+/// resolution, a resized image). Not an error: the intrinsics of a crop can put it anywhere.
+pub fn principal_point_warning(k: &Intrinsics, width: usize, height: usize) -> Option<String> {
+    let inside = |c: f32, size: usize| (0.0..=size as f32).contains(&c);
+    (!(inside(k.cx, width) && inside(k.cy, height))).then(|| {
+        format!(
+            "the camera's principal point ({}, {}) lies outside the {width}×{height} depth \
+             image: do the intrinsics belong to this image (same resolution)? Unless it is a \
+             crop, the points are placed wrongly",
+            k.cx, k.cy
+        )
+    })
 }
 
 fn check_mask(m: &Mask, width: usize, height: usize) -> Result<(), DepthError> {

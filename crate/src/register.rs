@@ -108,7 +108,7 @@ pub enum RegisterError {
     #[error(
         "the {what} has {points} point(s) after the voxel grid of {voxel} (of {given} given); \
          at least {min} are needed to determine a pose{}",
-        too_few_points_hint(*points, *given)
+        too_few_points_hint(what, *points, *given)
     )]
     TooFewPoints {
         what: &'static str,
@@ -194,8 +194,9 @@ pub enum RegisterError {
 /// Many points in a few voxels: the voxel (from the model's size) is far larger than the
 /// cloud, which is almost always a unit mismatch the extent check let through (a whole room
 /// scanned in m around a model in mm is only ~50× apart).
-fn too_few_points_hint(points: usize, given: usize) -> &'static str {
-    if given >= 100 * points.max(1) {
+/// Only the target's: the model's voxel comes from its own diameter.
+fn too_few_points_hint(what: &str, points: usize, given: usize) -> &'static str {
+    if what == "target" && given >= 100 * points.max(1) {
         " — so many points in so few voxels: are both clouds in the same unit (mm vs m), or \
          is the voxel size too large?"
     } else {

@@ -98,8 +98,9 @@ pub enum FgrError {
     /// the tuple test: no pose can be estimated from them.
     #[error(
         "FGR found no pose: {found} feature correspondence(s) survived the mutual check and \
-         the tuple test, at least {min} are needed (are the normals of both clouds oriented \
-         alike, and the voxel size right for the clouds?)"
+         the tuple test, at least {min} are needed (the two clouds' FPFH features hardly \
+         match: common for a noisy partial view against a whole model; RANSAC or PPF may \
+         still register it)"
     )]
     TooFewCorrespondences { found: usize, min: usize },
     #[error(transparent)]

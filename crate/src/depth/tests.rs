@@ -172,27 +172,22 @@ fn sizes_whose_pixel_count_overflows_are_refused_not_wrapped() {
 }
 
 #[test]
-fn a_principal_point_outside_the_image_is_refused() {
+fn a_principal_point_outside_the_image_is_warned_of() {
     // LM-O's intrinsics (cx 325.3, cy 242.0) against a 64×48 image: the camera belongs to
-    // a 640×480 image, and back-projecting with it would place every point wrongly.
+    // a 640×480 image, and back-projecting with it would place every point wrongly — or the
+    // image is a crop, so it is a warning, and the points are still made.
     let k = Intrinsics::new(572.4, 573.6, 325.3, 242.0);
-    let d = image(64, 48, |_, _| 1000);
-    let err = depth_to_points(&d, &k, &BackprojectOptions::default()).unwrap_err();
+    let w = principal_point_warning(&k, 64, 48).unwrap();
+    assert!(w.contains("(325.3, 242)") && w.contains("64×48"), "{w}");
+    assert_eq!(principal_point_warning(&k, 640, 480), None);
+    // On the image's border it is inside.
     assert_eq!(
-        err,
-        DepthError::PrincipalPointOutside {
-            cx: 325.3,
-            cy: 242.0,
-            width: 64,
-            height: 48
-        }
+        principal_point_warning(&Intrinsics::new(1.0, 1.0, 64.0, 0.0), 64, 48),
+        None
     );
-    assert!(err.to_string().contains("64×48"), "{err}");
-    // On the image's border it is accepted (a principal point at the corner is unusual but
-    // geometrically valid).
-    let corner = Intrinsics::new(100.0, 100.0, 64.0, 0.0);
+    let d = image(64, 48, |_, _| 1000);
     assert_eq!(
-        depth_to_points(&d, &corner, &BackprojectOptions::default())
+        depth_to_points(&d, &k, &BackprojectOptions::default())
             .unwrap()
             .len(),
         64 * 48

@@ -8,7 +8,8 @@
 //! 2. Each connected part is made consistent by a breadth-first walk: neighbours that run
 //!    through their shared edge in the same direction disagree, and the neighbour flips.
 //! 3. Each part is then turned outward: its signed volume (about its own centroid) is made
-//!    positive. For a closed part this is exact; an open one gets the side most of it faces.
+//!    positive. For a closed part this is exact; an open one gets the side most of it faces,
+//!    and a flat one (no volume to speak of: [`MIN_VOLUME_RATIO`]) keeps its winding.
 //!
 //! A mesh that is consistent and outward already (every LM-O model) gets no flip.
 
@@ -34,7 +35,8 @@ pub fn outward_flips(mesh: &Mesh) -> Vec<bool> {
         part[seed] = parts;
         let mut queue = VecDeque::from([seed]);
         while let Some(f) = queue.pop_front() {
-            for &(g, same_direction) in &neighbours[f] {
+            for &(g, same_direction) in neighbours[f].iter().filter(|n| n.0 != NONE) {
+                let g = g as usize;
                 if part[g] == usize::MAX {
                     part[g] = parts;
                     flip[g] = flip[f] ^ same_direction;
@@ -75,30 +77,48 @@ fn welded_faces(mesh: &Mesh) -> Vec<Option<[u32; 3]>> {
         .collect()
 }
 
-/// For each face, its neighbours across an edge that exactly two faces share, and whether
-/// the two run through that edge in the same direction (then their windings disagree).
-fn face_neighbours(faces: &[Option<[u32; 3]>]) -> Vec<Vec<(usize, bool)>> {
-    // (edge as (low, high), face, whether the face runs low → high).
-    let mut edges: Vec<((u32, u32), usize, bool)> = Vec::with_capacity(faces.len() * 3);
+/// No neighbour in a slot of [`face_neighbours`].
+const NONE: u32 = u32::MAX;
+
+/// For each face, its (at most three) neighbours across an edge that exactly two faces
+/// share, and whether the two run through that edge in the same direction (then their
+/// windings disagree); empty slots hold [`NONE`]. 16 bytes per edge and 24 per face, so a
+/// 4M-face mesh needs ~290 MB at the peak.
+fn face_neighbours(faces: &[Option<[u32; 3]>]) -> Vec<[(u32, bool); 3]> {
+    // (edge as low << 32 | high, face, whether the face runs low → high).
+    let mut edges: Vec<(u64, u32, bool)> = Vec::with_capacity(faces.len() * 3);
     for (f, corners) in faces.iter().enumerate() {
         let Some(c) = corners else { continue };
         for k in 0..3 {
             let (a, b) = (c[k], c[(k + 1) % 3]);
-            edges.push(((a.min(b), a.max(b)), f, a < b));
+            let key = (u64::from(a.min(b)) << 32) | u64::from(a.max(b));
+            edges.push((key, f as u32, a < b));
         }
     }
     edges.sort_unstable_by_key(|e| (e.0, e.1));
-    let mut neighbours = vec![Vec::new(); faces.len()];
+    let mut neighbours = vec![[(NONE, false); 3]; faces.len()];
+    let mut link = |f: u32, g: u32, same: bool| {
+        if let Some(slot) = neighbours[f as usize].iter_mut().find(|s| s.0 == NONE) {
+            *slot = (g, same);
+        }
+    };
     for group in edges.chunk_by(|x, y| x.0 == y.0) {
         if let [(_, f, df), (_, g, dg)] = group {
-            neighbours[*f].push((*g, df == dg));
-            neighbours[*g].push((*f, df == dg));
+            link(*f, *g, df == dg);
+            link(*g, *f, df == dg);
         }
     }
     neighbours
 }
 
-/// Per part, whether its signed volume, with the walk's flips, is negative (it faces in).
+/// A part is turned outward only when its signed volume is at least this share of the sum of
+/// its faces' unsigned contributions: a flat part (a panel, a lone triangle, whose volume
+/// about its own centroid is 0 but for rounding) keeps the winding it came with. A closed
+/// part's share is of order 1 (a cube's is 1), a thin airplane's well above this.
+pub const MIN_VOLUME_RATIO: f64 = 1e-3;
+
+/// Per part, whether its signed volume, with the walk's flips, is clearly negative (it faces
+/// in; see [`MIN_VOLUME_RATIO`]).
 fn inward_parts(
     mesh: &Mesh,
     faces: &[Option<[u32; 3]>],
@@ -107,23 +127,29 @@ fn inward_parts(
     parts: usize,
 ) -> Vec<bool> {
     let corners = |f: usize| mesh.triangles[f].map(|i| mesh.vertices[i as usize].as_dvec3());
+    let valid = || (0..faces.len()).filter(|&f| faces[f].is_some());
     let mut sum = vec![glam::DVec3::ZERO; parts];
     let mut count = vec![0usize; parts];
-    for f in (0..faces.len()).filter(|&f| faces[f].is_some()) {
+    for f in valid() {
         for c in corners(f) {
             sum[part[f]] += c;
             count[part[f]] += 1;
         }
     }
-    let mut volume = vec![0.0f64; parts];
-    for f in (0..faces.len()).filter(|&f| faces[f].is_some()) {
+    let (mut volume, mut magnitude) = (vec![0.0f64; parts], vec![0.0f64; parts]);
+    for f in valid() {
         let p = part[f];
         let centre = sum[p] / count[p].max(1) as f64;
         let [a, b, c] = corners(f).map(|v| v - centre);
-        let v = a.dot(b.cross(c));
+        let v = a.dot(b.cross(c)) / 6.0;
         volume[p] += if flip[f] { -v } else { v };
+        magnitude[p] += v.abs();
     }
-    volume.iter().map(|&v| v < 0.0).collect()
+    volume
+        .iter()
+        .zip(&magnitude)
+        .map(|(&v, &m)| v < -MIN_VOLUME_RATIO * m)
+        .collect()
 }
 
 #[cfg(test)]
@@ -187,6 +213,26 @@ mod tests {
             .collect();
         let soup = Mesh::new(vertices, triangles).unwrap();
         assert!(outward_after(&soup, &outward_flips(&soup)));
+    }
+
+    #[test]
+    fn flat_parts_keep_their_winding() {
+        // Unwelded square panels (two triangles each), some wound one way, some the other:
+        // each is flat, so none has an inside; none is flipped (rounding used to decide).
+        let mut vertices = Vec::new();
+        let mut triangles = Vec::new();
+        for k in 0..20u32 {
+            let o = Vec3::new(k as f32 * 3.1, 0.7 * k as f32, -1.3);
+            let b = vertices.len() as u32;
+            vertices.extend([o, o + Vec3::X, o + Vec3::X + Vec3::Y, o + Vec3::Y]);
+            if k % 2 == 0 {
+                triangles.extend([[b, b + 1, b + 2], [b, b + 2, b + 3]]);
+            } else {
+                triangles.extend([[b, b + 2, b + 1], [b, b + 3, b + 2]]);
+            }
+        }
+        let panels = Mesh::new(vertices, triangles).unwrap();
+        assert!(outward_flips(&panels).iter().all(|f| !f));
     }
 
     #[test]

@@ -1,7 +1,9 @@
 //! Consistent normal orientation for a cloud seen from no single viewpoint (a full scan, a
 //! merged cloud, a mesh's sample): Hoppe et al.'s propagation over the k-nearest-neighbour
 //! graph (SIGGRAPH 1992; Open3D's `OrientNormalsConsistentTangentPlane`), then one sign per
-//! connected part so that most normals point away from the part's centroid.
+//! connected part: toward a given eye when the part looks like a view from it (a camera-frame
+//! capture saved as a file: every surface a camera sees faces it), else so that most normals
+//! point away from the part's centroid.
 //!
 //! PCA normals have no sign. Toward a viewpoint is the right sign for a depth capture, but
 //! toward an arbitrary point (say the origin, beside a full scan) flips half of a closed
@@ -25,11 +27,16 @@ use crate::knn::KdIndex;
 pub const ORIENT_NEIGHBOURS: usize = 10;
 
 /// `cloud` with its normals flipped to be consistent along the surface and, per connected
-/// part of the `k`-nearest-neighbour graph, outward (most normals point away from the
-/// part's centroid). The points and the normals' lines are unchanged.
+/// part of the `k`-nearest-neighbour graph, given one sign ([`part_signs`]): toward `eye`
+/// when the part looks like a view from it, else outward. The points and the normals' lines
+/// are unchanged.
 ///
 /// Errors: no normals ([`PrepError::NoNormals`]), `k < 1`, non-finite points.
-pub fn orient_consistently(cloud: &PointCloud, k: usize) -> Result<PointCloud, PrepError> {
+pub fn orient_consistently(
+    cloud: &PointCloud,
+    k: usize,
+    eye: Option<Vec3>,
+) -> Result<PointCloud, PrepError> {
     let Some(normals) = cloud.normals.as_ref() else {
         return Err(PrepError::NoNormals);
     };
@@ -39,11 +46,13 @@ pub fn orient_consistently(cloud: &PointCloud, k: usize) -> Result<PointCloud, P
     check_finite(&cloud.points)?;
     let points = &cloud.points;
     let index = KdIndex::build(points)?;
+    // Itself and k others, at most every point.
+    let k = k.min(points.len());
     let neighbours: Vec<Vec<usize>> = points
         .iter()
         .map(|&p| {
             index
-                .k_nearest(p, k + 1)
+                .k_nearest(p, k.saturating_add(1))
                 .iter()
                 .map(|n| n.index)
                 .filter(|&j| j < points.len())
@@ -69,7 +78,17 @@ pub fn orient_consistently(cloud: &PointCloud, k: usize) -> Result<PointCloud, P
         propagate(seed, parts, &adjacent, &mut oriented, &mut part);
         parts += 1;
     }
-    outward_per_part(points, &mut oriented, &part, parts);
+    let signs = part_signs(points, &oriented, &part, parts, eye);
+    for ((n, p), &l) in oriented.iter_mut().zip(points).zip(&part) {
+        let flip = match (signs[l], eye) {
+            (Sign::TowardEye, Some(e)) => n.dot(e - *p) < 0.0,
+            (Sign::Flip, _) => true,
+            _ => false,
+        };
+        if flip {
+            *n = -*n;
+        }
+    }
     Ok(PointCloud {
         points: points.clone(),
         normals: Some(oriented),
@@ -139,29 +158,83 @@ fn propagate(
     }
 }
 
-/// Flips every part whose normals mostly point toward its centroid.
-fn outward_per_part(points: &[Vec3], normals: &mut [Vec3], part: &[usize], parts: usize) {
+/// A part whose propagated normals face `eye` at this share or more (with one sign), `eye`
+/// outside the part's bounding box, is taken as a view from `eye`. A camera view's share is
+/// below 1 only by the normals at its silhouettes and noise (the LM-O can's: 0.87); a whole
+/// object seen from outside has about half.
+pub const VIEW_AGREEMENT: f32 = 0.75;
+
+/// Parts below this share of the points (or 10 points) vote against the whole cloud's
+/// centroid: a fragment's own centroid says nothing about which side is out.
+pub const SMALL_PART: f32 = 0.01;
+
+/// The sign a part's normals get.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Sign {
+    /// A view from the eye: each normal toward the eye, as a camera's are.
+    TowardEye,
+    Keep,
+    Flip,
+}
+
+/// Per part, how its propagated normals are signed.
+///
+/// - A view ([`Sign::TowardEye`]): `eye` lies outside the part's bounding box and at least
+///   [`VIEW_AGREEMENT`] of its normals face `eye` with one sign (every surface a camera sees
+///   faces it: a camera-frame capture saved without normals).
+/// - Otherwise outward: most normals point away from the part's centroid (the whole cloud's
+///   for a part below [`SMALL_PART`]).
+fn part_signs(
+    points: &[Vec3],
+    normals: &[Vec3],
+    part: &[usize],
+    parts: usize,
+    eye: Option<Vec3>,
+) -> Vec<Sign> {
     let mut sum = vec![Vec3::ZERO; parts];
     let mut count = vec![0usize; parts];
+    let mut lo = vec![Vec3::splat(f32::INFINITY); parts];
+    let mut hi = vec![Vec3::splat(f32::NEG_INFINITY); parts];
     for (p, &l) in points.iter().zip(part) {
         sum[l] += *p;
         count[l] += 1;
+        lo[l] = lo[l].min(*p);
+        hi[l] = hi[l].max(*p);
     }
-    let centre: Vec<Vec3> = sum
-        .iter()
-        .zip(&count)
-        .map(|(s, &c)| *s / c.max(1) as f32)
+    let whole = sum.iter().copied().sum::<Vec3>() / points.len().max(1) as f32;
+    let small = ((points.len() as f32 * SMALL_PART) as usize).max(10);
+    let centre: Vec<Vec3> = (0..parts)
+        .map(|l| {
+            if count[l] < small {
+                whole
+            } else {
+                sum[l] / count[l] as f32
+            }
+        })
         .collect();
-    let mut votes = vec![0i64; parts];
-    for ((p, n), &l) in points.iter().zip(normals.iter()).zip(part) {
+    let (mut outward, mut facing) = (vec![0i64; parts], vec![0usize; parts]);
+    for ((p, n), &l) in points.iter().zip(normals).zip(part) {
         let d = n.dot(*p - centre[l]);
-        votes[l] += (d > 0.0) as i64 - (d < 0.0) as i64;
-    }
-    for (n, &l) in normals.iter_mut().zip(part) {
-        if votes[l] < 0 {
-            *n = -*n;
+        outward[l] += (d > 0.0) as i64 - (d < 0.0) as i64;
+        if let Some(e) = eye {
+            facing[l] += (n.dot(e - *p) > 0.0) as usize;
         }
     }
+    (0..parts)
+        .map(|l| {
+            let share = facing[l] as f32 / count[l].max(1) as f32;
+            let view = eye.is_some_and(|e| {
+                let outside = e.cmplt(lo[l]).any() || e.cmpgt(hi[l]).any();
+                let one_sign = share >= VIEW_AGREEMENT || share <= 1.0 - VIEW_AGREEMENT;
+                outside && count[l] >= small && one_sign
+            });
+            match (view, outward[l] < 0) {
+                (true, _) => Sign::TowardEye,
+                (false, true) => Sign::Flip,
+                (false, false) => Sign::Keep,
+            }
+        })
+        .collect()
 }
 
 #[cfg(test)]
@@ -192,7 +265,7 @@ mod tests {
     fn a_scrambled_closed_surface_comes_out_outward() {
         let cloud = scrambled_sphere(2000);
         let centre = Vec3::new(5.0, -2.0, 30.0);
-        let out = orient_consistently(&cloud, ORIENT_NEIGHBOURS).unwrap();
+        let out = orient_consistently(&cloud, ORIENT_NEIGHBOURS, None).unwrap();
         assert_eq!(out.points, cloud.points);
         let normals = out.normals.unwrap();
         let inward = cloud
@@ -219,7 +292,7 @@ mod tests {
         points.extend(a.points.iter().map(|p| *p + shift));
         normals.extend(a.normals.as_ref().unwrap().iter().map(|n| -*n));
         let cloud = PointCloud::with_normals(points, normals);
-        let out = orient_consistently(&cloud, ORIENT_NEIGHBOURS).unwrap();
+        let out = orient_consistently(&cloud, ORIENT_NEIGHBOURS, None).unwrap();
         let centres = [Vec3::new(5.0, -2.0, 30.0), Vec3::new(105.0, -2.0, 30.0)];
         let normals = out.normals.unwrap();
         for (i, (p, n)) in out.points.iter().zip(&normals).enumerate() {
@@ -228,11 +301,60 @@ mod tests {
         }
     }
 
+    /// A tabletop seen from the origin (a plane at z = 5 with a dome on it), its normals
+    /// scrambled: every one ends toward the eye, although the plane's outward vote is a toss.
+    #[test]
+    fn a_view_from_the_eye_faces_the_eye_and_a_surface_around_it_does_not() {
+        let mut points = Vec::new();
+        let mut normals = Vec::new();
+        for i in 0..60 {
+            for j in 0..60 {
+                let (x, y) = (i as f32 / 30.0 - 1.0, j as f32 / 30.0 - 1.0);
+                let r2 = x * x + y * y;
+                // The dome: height 0.3 · (1 − r²/0.25) toward the eye inside r = 0.5.
+                let (z, n) = if r2 < 0.25 {
+                    let h = 0.3 * (1.0 - r2 / 0.25);
+                    (5.0 - h, Vec3::new(-2.4 * x, -2.4 * y, 1.0).normalize())
+                } else {
+                    (5.0, Vec3::Z)
+                };
+                points.push(Vec3::new(x, y, z));
+                normals.push(if (i + j) % 3 == 0 { n } else { -n });
+            }
+        }
+        let cloud = PointCloud::with_normals(points, normals);
+        let out = orient_consistently(&cloud, ORIENT_NEIGHBOURS, Some(Vec3::ZERO)).unwrap();
+        let away = out
+            .points
+            .iter()
+            .zip(out.normals.as_ref().unwrap())
+            .filter(|(p, n)| n.dot(-**p) <= 0.0)
+            .count();
+        assert_eq!(away, 0, "{away} of 3600 normals face away from the eye");
+        // A closed surface around the eye is no view from it: outward, not toward it.
+        let sphere = scrambled_sphere(2000);
+        let centre = Vec3::new(5.0, -2.0, 30.0);
+        let out = orient_consistently(&sphere, ORIENT_NEIGHBOURS, Some(centre)).unwrap();
+        let inward = out
+            .points
+            .iter()
+            .zip(out.normals.as_ref().unwrap())
+            .filter(|(p, n)| n.dot(**p - centre) <= 0.0)
+            .count();
+        assert_eq!(inward, 0);
+    }
+
+    #[test]
+    fn a_k_beyond_the_cloud_is_clamped() {
+        let cloud = scrambled_sphere(50);
+        assert!(orient_consistently(&cloud, usize::MAX, None).is_ok());
+    }
+
     #[test]
     fn a_cloud_without_normals_is_refused() {
         let cloud = PointCloud::new(vec![Vec3::ZERO, Vec3::X, Vec3::Y]);
         assert!(matches!(
-            orient_consistently(&cloud, ORIENT_NEIGHBOURS),
+            orient_consistently(&cloud, ORIENT_NEIGHBOURS, None),
             Err(PrepError::NoNormals)
         ));
     }

@@ -269,7 +269,10 @@ pub fn run(args: &RegisterArgs, clock: &mut dyn FnMut() -> f64) -> Result<Value,
         ));
     }
     let model = model_cloud(&mesh, args.seed);
-    let (target, gt) = load_target(&args.target, &mesh)?;
+    let (target, gt, warnings) = load_target(&args.target, &mesh)?;
+    for w in &warnings {
+        eprintln!("warning: {w}");
+    }
     if target.is_empty() {
         return Err(empty_target(&args.target));
     }
@@ -347,6 +350,9 @@ pub fn run(args: &RegisterArgs, clock: &mut dyn FnMut() -> f64) -> Result<Value,
     // The observation's points as given (`target_points` counts them after the voxel
     // downsampling of preparation), e.g. for the paper's ≥ 4,096-point filter.
     out.insert("scene_points".into(), json!(target.len()));
+    if !warnings.is_empty() {
+        out.insert("warnings".into(), json!(warnings));
+    }
     let mut timings = json!({"prepare": r.prepare_ms, "method": med(stage), "refine": med(fine)});
     if !fpfh.is_empty() {
         // Part of "method": the FPFH-based methods' features.
@@ -448,11 +454,14 @@ fn read(path: &Path) -> Result<String, String> {
     std::fs::read_to_string(path).map_err(|e| format!("cannot read {}: {e}", path.display()))
 }
 
-fn load_target(source: &TargetSource, mesh: &Mesh) -> Result<(PointCloud, Option<Gt>), String> {
+/// The observation, its ground truth (a BOP instance) and warnings about it.
+type LoadedTarget = (PointCloud, Option<Gt>, Vec<String>);
+
+fn load_target(source: &TargetSource, mesh: &Mesh) -> Result<LoadedTarget, String> {
     match source {
         TargetSource::Cloud(p) => {
             let c = crate::io::load_cloud_file(p).map_err(|e| e.to_string())?;
-            Ok((c, None))
+            Ok((c, None, Vec::new()))
         }
         TargetSource::Depth {
             depth,
@@ -475,7 +484,12 @@ fn load_target(source: &TargetSource, mesh: &Mesh) -> Result<(PointCloud, Option
                 Some(m) => format!("{} with the mask {}: {e}", depth.display(), m.display()),
                 None => format!("{}: {e}", depth.display()),
             })?;
-            Ok((c, None))
+            let warnings =
+                crate::depth::principal_point_warning(&cam.intrinsics, d.width, d.height)
+                    .map(|w| format!("{}: {w}", depth.display()))
+                    .into_iter()
+                    .collect();
+            Ok((c, None, warnings))
         }
         TargetSource::Bop {
             root,
@@ -493,7 +507,7 @@ fn load_target(source: &TargetSource, mesh: &Mesh) -> Result<(PointCloud, Option
                 diameter,
                 symmetric: t.symmetric,
             };
-            Ok((t.cloud, Some(gt)))
+            Ok((t.cloud, Some(gt), Vec::new()))
         }
     }
 }

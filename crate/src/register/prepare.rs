@@ -170,7 +170,7 @@ fn prepare_method_clouds(
     // averaged face normals are either side's) are described alike in both clouds.
     let like_target = estimate_target && opts.viewpoint.eye().is_none();
     if model_normals && (m.normals.is_none() || like_target) {
-        m = outward_normals(&m).map_err(prep("model normals"))?;
+        m = oriented_normals(&m, None).map_err(prep("model normals"))?;
     }
     Ok(Prepared {
         model: m,
@@ -183,23 +183,30 @@ fn prepare_method_clouds(
 }
 
 /// PCA normals of an observation without its own: toward the camera where the viewpoint is
-/// known (a depth capture: the origin), else consistent along the surface and outward
-/// ([`orient_consistently`]; toward the origin would flip half of a full scan).
+/// known (a depth capture: the origin), else consistent along the surface and, per part,
+/// toward the frame's origin if the part looks like a view from there (a camera-frame capture
+/// saved as a file), outward otherwise ([`orient_consistently`]; toward the origin
+/// regardless flipped half of a full scan).
 fn target_normals_for(
     target: &PointCloud,
     viewpoint: crate::camera::Viewpoint,
 ) -> Result<PointCloud, crate::prep::PrepError> {
     match viewpoint.eye() {
         Some(eye) => estimate_normals(target, NORMAL_NEIGHBOURS, eye),
-        None => outward_normals(target),
+        None => oriented_normals(target, Some(Vec3::ZERO)),
     }
 }
 
-/// PCA normals oriented consistently along the surface and outward ([`orient_consistently`]).
-fn outward_normals(cloud: &PointCloud) -> Result<PointCloud, crate::prep::PrepError> {
+/// PCA normals oriented consistently along the surface, toward `eye` for a part seen from it,
+/// else outward ([`orient_consistently`]).
+fn oriented_normals(
+    cloud: &PointCloud,
+    eye: Option<Vec3>,
+) -> Result<PointCloud, crate::prep::PrepError> {
     orient_consistently(
         &estimate_normals(cloud, NORMAL_NEIGHBOURS, Vec3::ZERO)?,
         crate::prep::orient::ORIENT_NEIGHBOURS,
+        eye,
     )
 }
 

@@ -1053,3 +1053,33 @@ fn the_lmo_models_are_wound_outward_already() {
         );
     }
 }
+
+/// The LM-O can's camera-frame points given as a cloud file (no viewpoint, the CLI's default
+/// for files): their normals still face the camera at the origin — the part reads as a view
+/// from there — and PPF registers it as from the depth image.
+#[test]
+fn a_camera_frame_cloud_without_a_viewpoint_keeps_camera_facing_normals() {
+    let (model, target, gt) = lmo();
+    let opts = RegisterOptions {
+        method: Method::Ppf,
+        viewpoint: crate::camera::Viewpoint::Unknown,
+        ..Default::default()
+    };
+    let p = prepare::prepare(&model, &target, &opts).unwrap();
+    let normals = p.target.normals.as_ref().unwrap();
+    let facing = p
+        .target
+        .points
+        .iter()
+        .zip(normals)
+        .filter(|(q, n)| n.dot(-**q) > 0.0)
+        .count();
+    assert!(
+        facing * 100 >= 99 * normals.len(),
+        "{facing} of {} normals face the camera",
+        normals.len()
+    );
+    let r = register(&model, &target, &opts).unwrap();
+    let (dr, dt) = r.best().target_from_source.difference(&gt);
+    assert!(dr < 5.0 && dt < 10.0, "{dr}° {dt} mm");
+}

@@ -388,8 +388,8 @@ fn run_pairs(m: &MethodArgs, pairs: &[TrainingPair], title: &str) -> Result<Pair
         }
     );
     println!(
-        "{} pairs, median rotation error {:.1}°, median translation error {:.3}, {} failures, \
-         median {:.0} ms{}",
+        "{} pairs, median rotation error {:.1}°, median translation error {:.3} (normalised \
+         units: the model in [-1, 1]³), {} failures, median {:.0} ms{}",
         e.pairs,
         e.median_rot_err_deg,
         e.median_trans_err,
@@ -405,6 +405,11 @@ fn run_pairs(m: &MethodArgs, pairs: &[TrainingPair], title: &str) -> Result<Pair
         o.insert("refine".into(), json!(m.refine));
         o.insert("weights".into(), json!(weights));
         o.insert("protocol".into(), json!(title));
+        // Both clouds of a pair live in the model's normalised frame (guideline 1).
+        o.insert(
+            "translation_unit".into(),
+            json!("normalised: the model fitted into [-1, 1]^3"),
+        );
     }
     m.write_json(&v)?;
     Ok(e)

@@ -108,10 +108,7 @@ fn check_model_unit(
     info: &super::ModelInfo,
     mesh: &Mesh,
 ) -> Result<(), BopError> {
-    let (Some(lo), Some(hi)) = (
-        mesh.vertices.iter().copied().reduce(glam::Vec3::min),
-        mesh.vertices.iter().copied().reduce(glam::Vec3::max),
-    ) else {
+    let Some((lo, hi)) = mesh.bounds() else {
         return Ok(());
     };
     let (given, expected) = ((hi - lo).length(), info.size.length());
