@@ -13,7 +13,13 @@
 // is framed; the backend note gives the fallback's reason and says when fine-tuned weights are
 // dropped; errors name files, not "<bytes>" or a DOMException's number; gizmo keys are not
 // taken from form fields; the timings say where ICP ran; file inputs are reset by a sample
-// load; TEASER++ / FGR carry a hint. Screenshots go to out/demo/.
+// load; TEASER++ / FGR carry a hint (FGR: usually no pose, TEASER++: a wrong one). Also: two
+// sample picks during a run load the latest only; an uploaded model of a symmetric object
+// is scored with ADD-S and its models_info.json diameter; a depth PNG of the user's drops the
+// sample's ground truth (not the user's own scene_gt.json); an image the camera file lacks is
+// refused; a refused scene_gt.json leaves its input empty; fine-tune works with "ICP from
+// the current pose"; the overlay samples a mesh once, not on each redraw. Screenshots go to
+// out/demo/.
 //   node tests/browser/demo.mjs      (needs web/dist: `npm run build` in web/, and chromium)
 import { existsSync, mkdirSync, readFileSync, writeFileSync } from "node:fs";
 import path from "node:path";
@@ -148,12 +154,37 @@ try {
   check(/^object 6 in image 3/.test(await text("result-gt")) && /mask of object 5 .*dropped/.test(modelNote) && !(await text("result-pose")),
     `a new model takes its own object's ground truth, drops object 5's mask and the old pose: "${await text("result-gt")}"; "${modelNote}"`);
   await upload("depth-file", path.join(lmo, "test/000002/depth/000003.png"));
+  // A depth PNG of the user's is not the sample's image 3: the sample's ground truth goes
+  // (until the user's own scene_gt.json is loaded).
+  const depthNote = await page.textContent('.note[data-for="depth-file"]');
+  check(/^none loaded/.test(await text("result-gt")) && /ground truth/.test(depthNote),
+    `an uploaded depth PNG drops the sample's ground truth: "${await text("result-gt")}"; "${depthNote}"`);
   await upload("camera-file", path.join(lmo, "test/000002/scene_camera.json"));
+  await upload("gt-file", path.join(lmo, "test/000002/scene_gt.json"));
+  // The user's own scene_gt.json stays with a next depth PNG of theirs.
+  // (Under another name: the input still holds the first file, and the same one again is no change.)
+  await upload("depth-file", { name: "my_depth.png", mimeType: "image/png", buffer: readFileSync(path.join(lmo, "test/000002/depth/000003.png")) });
+  check(/^object 6 in image 3/.test(await text("result-gt")), `an uploaded scene_gt.json stays with a new depth PNG: "${await text("result-gt")}"`);
   // No mask: the whole depth image is the observation; the run must complete on it.
   const up = await run("bpnet+icp");
   check(up.status.endsWith("done"), `registration of the uploaded files: ${up.status} ${up.error}`);
   check(/^object 6/.test(await text("result-gt")) && Number.isFinite(parseFloat(await text("result-rotation-error-deg"))),
     `the uploaded obj_000006.ply is scored against object 6: ${await text("result-rotation-error-deg")}° ("${await text("result-gt")}")`);
+  // An uploaded model of a symmetric object (10, the egg box) is scored with ADD-S and its
+  // models_info.json diameter, as the sample's object 10 is; object 6 again with plain ADD.
+  await upload("model-file", path.join(lmo, "models/obj_000010.ply"));
+  const sym10 = await page.evaluate(() => window.__scoring());
+  const gt10 = await text("result-gt");
+  await setField("#obj-id", "6");
+  const sym6 = await page.evaluate(() => window.__scoring());
+  check(sym10.symmetric && sym10.diameter === 164.628 && /^object 10 in image 3.*ADD-S/.test(gt10) && !sym6.symmetric && sym6.diameter === 154.546 && /^object 6 .*ADD\)/.test(await text("result-gt")),
+    `an uploaded obj_000010.ply is scored as symmetric with its diameter: ${JSON.stringify(sym10)} "${gt10}"; object 6: ${JSON.stringify(sym6)}`);
+  // A refused scene_gt.json (no entry for image 3): the input is emptied, the earlier ground
+  // truth stays, and the error names the images the file has.
+  const gtErr = (await upload("gt-file", { name: "other_gt.json", mimeType: "application/json", buffer: Buffer.from('{"7": [], "12": []}') }, { fails: true })).trim();
+  const gtFiles = await page.$eval('[data-testid="gt-file"]', (e) => e.files.length);
+  check(gtFiles === 0 && /no ground truth for image 3 .*has images 7, 12/.test(gtErr) && /^object 6 in image 3/.test(await text("result-gt")),
+    `a refused scene_gt.json is not kept: ${gtFiles} file(s) in the input, "${gtErr}", "${await text("result-gt")}"`);
   // A mesh whose object is unknown: no ground-truth errors at all (not the first entry's).
   await upload("model-file", { name: "duck.ply", mimeType: "application/octet-stream", buffer: readFileSync(path.join(lmo, "models/obj_000006.ply")) });
   const unknown = await run("ransac+icp");
@@ -223,15 +254,21 @@ try {
   await setField("#depth-scale", "1");
   check(scaleRun.status === "error" && /^depth scale must be a positive number.*not 0$/.test(scaleRun.error), `depth scale 0 is refused by name: "${scaleRun.error}"`);
 
-  // "image" re-selects the camera and the ground truth; one the files lack is named.
+  // "image" re-selects the camera and the ground truth; one the camera file lacks is refused,
+  // naming the images it has, and camera and ground truth stay those of the previous image.
+  const fx3 = await page.inputValue("#fx");
   await setField("#im-id", "8");
   const gt8 = await text("result-gt");
+  const cam8 = await page.evaluate(() => ["fx", "fy", "cx", "cy"].map((id) => document.getElementById(id).value).join(" "));
   await setField("#im-id", "99999");
-  const gtNone = await text("result-gt");
+  const gtKept = await text("result-gt");
+  const imKept = await page.inputValue("#im-id");
+  const camKept = await page.evaluate(() => ["fx", "fy", "cx", "cy"].map((id) => document.getElementById(id).value).join(" "));
   const imErr = (await page.textContent('.error[data-for="im-id"]')).trim();
   await setField("#im-id", "3");
-  check(/^object 5 in image 8/.test(gt8) && /none for image 99999/.test(gtNone) && /no camera for image 99999/.test(imErr) && /^object 5 in image 3/.test(await text("result-gt")),
-    `"image" picks that image's camera and ground truth: "${gt8}"; "${gtNone}"; "${imErr}"`);
+  check(/^object 5 in image 8/.test(gt8) && /^object 5 in image 8/.test(gtKept) && imKept === "8" && camKept === cam8 &&
+    /no camera for image 99999 .*has images 3, 8/.test(imErr) && /^object 5 in image 3/.test(await text("result-gt")) && (await page.inputValue("#fx")) === fx3,
+    `"image" picks that image's camera and ground truth, and refuses one without a camera: "${gt8}"; 99999 → image ${imKept}, "${gtKept}", camera ${camKept === cam8 ? "kept" : "changed"}; "${imErr}"`);
 
   // A second Run during a run is refused; the message goes when the first one ends.
   const busy = await page.evaluate(() => {
@@ -264,14 +301,34 @@ try {
   await page.waitForTimeout(1000);
   check(switched === "sample loaded" && (await status()) === "sample loaded" && /^object 6 in image 3/.test(await text("result-gt")) && !(await text("result-pose")) && !(await text("result-rotation-error-deg")),
     `picking object 6 during a run cancels it and drops its result: ${await status()}, "${await text("result-gt")}", pose "${await text("result-pose")}"`);
+  // Two objects picked during one run: only the latest loads, and the selector agrees.
+  await page.evaluate(() => {
+    document.querySelector('[data-testid="run"]').click();
+    const sel = document.querySelector('[data-testid="object"]');
+    for (const o of ["8", "9"]) {
+      sel.value = o;
+      sel.dispatchEvent(new Event("change"));
+    }
+  });
+  const twice = await waitStatus(/^(sample loaded|error)$/);
+  await page.waitForTimeout(1000);
+  const picked = [await page.inputValue('[data-testid="object"]'), await page.inputValue("#obj-id"), await text("result-gt"), await text("error-message")];
+  check(twice === "sample loaded" && picked[0] === "9" && picked[1] === "9" && /^object 9 in image 3/.test(picked[2]) && picked[3] === "",
+    `two picks during a run load the latest: ${twice}, selector ${picked[0]}, object id ${picked[1]}, "${picked[2]}", error "${picked[3]}"`);
   await page.selectOption('[data-testid="object"]', "5");
   await waitStatus(/^(sample loaded|error)$/);
+  const samplings0 = await page.evaluate(() => window.__overlaySamplings ?? 0);
 
   // TEASER++ and FGR carry the hint that they are weak on this frame.
   await page.selectOption('[data-testid="method"]', "teaser+icp");
   const hint = await text("method-note");
   const optionText = await page.textContent('option[value="fgr+icp"]');
   check(/few objects/.test(hint) && /weak/.test(optionText), `TEASER++ / FGR are marked weak on the sample: "${optionText}"; "${hint.slice(0, 60)}…"`);
+  // How each fails there: FGR with an error (no pose), TEASER++ with a wrong pose.
+  await page.selectOption('[data-testid="method"]', "fgr+icp");
+  const fgrHint = await text("method-note");
+  check(/FGR usually finds no pose.*FGR found no pose.*not a wrong pose/.test(fgrHint) && /TEASER\+\+ usually returns a pose, a wrong one/.test(fgrHint) && /no pose/.test(optionText),
+    `the FGR / TEASER++ note says FGR usually ends with no pose, TEASER++ with a wrong one: "${fgrHint.slice(fgrHint.indexOf("FGR usually"), fgrHint.indexOf("BPNet, PPF"))}"`);
 
   // The labelling flow: gizmo on, refine from the shown pose.
   await page.selectOption('[data-testid="method"]', "bpnet+icp");
@@ -291,6 +348,12 @@ try {
   check(rotate === "rotate" && typed === "rotate" && translate === "translate", `gizmo keys are ignored in form fields: r → ${rotate}, t in a field → ${typed}, t → ${translate}`);
   const refined = await run("icp");
   check(refined.status.endsWith("done"), `refine from the shown pose: ${refined.status}`);
+  // The overlay's surface samples do not depend on the pose: redraws at a new pose (as each
+  // gizmo event makes) reuse them; the mesh was sampled once since the sample load.
+  for (let i = 0; i < 3; i++) await page.$eval("#obj-id", (e) => e.dispatchEvent(new Event("change")));
+  const samplings = (await page.evaluate(() => window.__overlaySamplings ?? 0)) - samplings0;
+  const posed = await page.evaluate(() => window.__overlayPosed);
+  check(samplings === 1 && posed, `the overlay samples the mesh once, not on each redraw: ${samplings} sampling(s) over 2 runs, the gizmo and 3 redraws, overlay posed ${posed}`);
   await page.screenshot({ path: path.join(out, "labelling.png") });
 
   // Fine-tuning: 0 iterations are refused, not made 20.
@@ -305,6 +368,15 @@ try {
   await page.click("#finetune");
   const ft = await waitStatus(ended);
   check(ft.endsWith("done"), `fine-tune 2 iterations, then register: ${ft} ${await text("error-message")}`);
+  // With "ICP from the current pose" the registration after fine-tuning refines the pose
+  // shown when the fine-tune started (the training clears the result on the way).
+  await page.fill("#ft-iters", "1");
+  await page.selectOption('[data-testid="method"]', "icp");
+  await page.click("#finetune");
+  const ftIcp = await waitStatus(ended);
+  const ftPose = (await text("result-pose")).trim().split(/\s+/).map(Number);
+  check(ftIcp === "icp: done" && ftPose.length === 16 && ftPose.every(Number.isFinite),
+    `fine-tune, then ICP from the current pose: ${ftIcp} ${await text("error-message")}`);
 
   // Another backend means a new worker with the bundled weights: the note says so before
   // and after; a WebGPU fallback gives the package's reason; back on the CPU it goes.

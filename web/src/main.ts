@@ -12,6 +12,7 @@ type Mesh = { kind: "mesh"; vertices: Float32Array; triangles: Uint32Array };
 type Depth = { width: number; height: number; data: Uint16Array };
 type Camera = { K: number[]; depthScale: number };
 type Gt = { cameraFromModel: Float32Array; objId?: number };
+type ModelInfo = { diameter?: number; symmetries_discrete?: unknown[]; symmetries_continuous?: unknown[] };
 
 const $ = <T extends HTMLElement>(id: string) => document.getElementById(id) as T;
 const SAMPLE = "/sample";
@@ -35,6 +36,15 @@ const state: {
   rgb: ImageBitmap | null;
   gt: Gt | null;
   gtFile: Record<string, Array<{ obj_id: number; cam_R_m2c: number[]; cam_t_m2c: number[] }>> | null;
+  /** The ground-truth file is the user's own scene_gt.json (not the sample's): a new depth
+   * PNG keeps it (the user's capture and its labels), while the sample's goes. */
+  gtUploaded: boolean;
+  /** The sample's models_info.json (diameter, symmetries by object id): the ground truth of
+   * an object is scored with its diameter and, for a symmetric one, with ADD-S. */
+  modelsInfo: Record<string, ModelInfo> | null;
+  /** The image id the page uses ("image", once accepted: a refused change is reverted). */
+  imId: number;
+  /** The scoring of the picked ground truth: from models_info.json for its object (`pickGt`). */
   diameter: number | null;
   symmetric: boolean;
   objId: number | null;
@@ -53,7 +63,7 @@ const state: {
   view: View | null;
 } = {
   inputs: 0, mesh: null, meshUnitScale: 1, depth: null, cameraText: null, mask: null, maskOf: null,
-  cloud: null, rgb: null, gt: null, gtFile: null, diameter: null, symmetric: false, objId: null, pose: null,
+  cloud: null, rgb: null, gt: null, gtFile: null, gtUploaded: false, modelsInfo: null, imId: 3, diameter: null, symmetric: false, objId: null, pose: null,
   matches: null, running: null, ended: Promise.resolve(), worker: null, tuned: false, workerNotes: [], workerBackend: "", view: null,
 };
 
@@ -138,7 +148,13 @@ function parseCamera(text: string, imId: number): Camera {
 
 /** The image id of the depth image (the key in scene_camera.json / scene_gt.json). */
 function imageId(): number {
-  return Number(($("im-id") as HTMLInputElement).value);
+  return state.imId;
+}
+
+/** Sets "image" (the field and the id the page uses). */
+function setImageId(id: number) {
+  state.imId = id;
+  ($("im-id") as HTMLInputElement).value = String(id);
 }
 
 /** The intrinsics form as a camera. The form is what the run uses (a camera file fills it), so
@@ -190,9 +206,47 @@ function scenePoints(): Float32Array {
   return depthToPoints(state.depth, { K: cam.K, depthScale: cam.depthScale, mask: state.mask ?? undefined });
 }
 
-function modelMesh(): Mesh {
+/** What is derived from the model mesh alone (not from the pose), kept for the mesh and unit
+ * scale it was made for: a gizmo move redraws the overlay and the errors, and a large mesh
+ * must not be rescaled and resampled on each event. */
+const meshCache: { mesh: Mesh | null; scale: number; scaled: Mesh | null; samples: Float32Array | null; diameter: number | null } = {
+  mesh: null, scale: 1, scaled: null, samples: null, diameter: null,
+};
+
+function meshDerived() {
   if (!state.mesh) throw new Error("load a model mesh first");
-  return state.meshUnitScale === 1 ? state.mesh : (scaleMesh(state.mesh, state.meshUnitScale) as Mesh);
+  if (meshCache.mesh !== state.mesh || meshCache.scale !== state.meshUnitScale) {
+    meshCache.mesh = state.mesh;
+    meshCache.scale = state.meshUnitScale;
+    meshCache.scaled = state.meshUnitScale === 1 ? state.mesh : (scaleMesh(state.mesh, state.meshUnitScale) as Mesh);
+    meshCache.samples = null;
+    meshCache.diameter = null;
+  }
+  return meshCache;
+}
+
+/** The model in the page's unit (mm); the same arrays until the mesh or its unit changes
+ * (read-only: the worker is given copies, `copyMesh`). */
+function modelMesh(): Mesh {
+  return meshDerived().scaled!;
+}
+
+/** The model's surface samples for the overlay (pose-independent: sampled once per mesh). */
+function overlaySamples(): Float32Array {
+  const c = meshDerived();
+  if (!c.samples) {
+    c.samples = sampleSurface(c.scaled!, 6000, 0).points as Float32Array;
+    const w = window as unknown as { __overlaySamplings?: number };
+    w.__overlaySamplings = (w.__overlaySamplings ?? 0) + 1;
+  }
+  return c.samples;
+}
+
+/** The model's diameter from its vertices (where models_info.json gives none). */
+function meshDiameter(): number {
+  const c = meshDerived();
+  if (c.diameter === null) c.diameter = diameterOf(c.scaled!.vertices);
+  return c.diameter;
 }
 
 /** A copy for the worker, which takes ownership of (transfers) the arrays it is given. */
@@ -333,7 +387,7 @@ function showPose(m: Float32Array) {
     const mesh = modelMesh();
     const rot = rotationErrorDeg(m, state.gt.cameraFromModel);
     const tr = Math.hypot(m[12] - state.gt.cameraFromModel[12], m[13] - state.gt.cameraFromModel[13], m[14] - state.gt.cameraFromModel[14]);
-    const d = state.diameter ?? diameterOf(mesh.vertices);
+    const d = state.diameter ?? meshDiameter();
     const a = addError(mesh.vertices, m, state.gt.cameraFromModel, state.symmetric);
     $("rot-err").textContent = rot.toFixed(2);
     $("trans-err").textContent = tr.toFixed(2);
@@ -373,7 +427,7 @@ function drawOverlay() {
   }
   if (!cam || !state.pose || !state.mesh) return;
   setOverlayPosed(true);
-  const samples = sampleSurface(modelMesh(), 6000, 0).points as Float32Array;
+  const samples = overlaySamples();
   g.fillStyle = "rgba(255, 150, 40, 0.55)";
   const [fx, , cx, , fy, cy] = cam.K;
   for (let i = 0; i < samples.length; i += 3) {
@@ -438,14 +492,20 @@ function checkCurrent(signal: AbortSignal, since: number) {
     throw new Error("the model or the observation changed during the run: its result was dropped (run again)");
 }
 
+const NO_START_POSE = "ICP refines the shown pose: run a global method or move the model with the gizmo first";
+
+/** The method a `register(kind)` runs. */
+const methodOf = (kind: "run" | "refine") => (kind === "refine" ? "icp" : ($("method") as HTMLSelectElement).value);
+
 /** The registration itself, inside a `job`; `since`: the inputs' version its result is for
- * (a fine-tune passes the one of its own start). */
-async function register(kind: "run" | "refine", signal: AbortSignal, since = state.inputs) {
-  const value = kind === "refine" ? "icp" : ($("method") as HTMLSelectElement).value;
+ * and `start` the pose ICP refines (a fine-tune passes those of its own start: it cleared
+ * the shown pose before training). */
+async function register(kind: "run" | "refine", signal: AbortSignal, since = state.inputs, start = state.pose) {
+  const value = methodOf(kind);
   // ICP starts from the shown pose: taken before the result is cleared, and shown again when
   // the refinement ends without a pose (it may be the user's, set with the gizmo).
-  const init = value === "icp" ? state.pose : null;
-  if (value === "icp" && !init) throw new Error("ICP refines the shown pose: run a global method or move the model with the gizmo first");
+  const init = value === "icp" ? start : null;
+  if (value === "icp" && !init) throw new Error(NO_START_POSE);
   clearResult();
   const progress = $("progress") as HTMLProgressElement;
   try {
@@ -489,11 +549,18 @@ function keepPose(m: Float32Array) {
 
 const runRegistration = (kind: "run" | "refine") => job((signal) => register(kind, signal));
 
+/** The latest sample pick: picks made while a job is being cancelled all wait for its end,
+ * and only the latest goes on (an earlier one would load its object under the later pick). */
+let sampleRequest = 0;
+
 /** Loads sample object `obj` as a job. A running job is cancelled first: its result would be
- * drawn with the new mesh and scored against the new object's ground truth. */
+ * drawn with the new mesh and scored against the new object's ground truth. Resolves to false
+ * when the load failed, was cancelled or was superseded by a later pick. */
 async function loadSample(obj: number): Promise<boolean> {
+  const token = ++sampleRequest;
   if (state.running) setStatus(`cancelling the running job to load object ${obj}`);
   await cancelRunning();
+  if (token !== sampleRequest) return false;
   return job((signal) => sampleInto(obj, signal));
 }
 
@@ -521,8 +588,10 @@ async function sampleInto(obj: number, signal: AbortSignal) {
   const mesh = loadMesh(meshBytes, "ply") as Mesh;
   const depth = readDepthPng(depthBytes) as Depth;
   const camera = parseCamera(camText, 3);
-  const info = JSON.parse(infoText)[String(obj)];
+  const modelsInfo = JSON.parse(infoText);
+  state.modelsInfo = modelsInfo;
   state.gtFile = JSON.parse(gtText);
+  state.gtUploaded = false;
   state.mesh = mesh;
   state.meshUnitScale = 1;
   ($("model-unit") as HTMLSelectElement).value = "mm";
@@ -531,9 +600,7 @@ async function sampleInto(obj: number, signal: AbortSignal) {
   state.rgb = rgb;
   state.cameraText = camText;
   fillForm(camera);
-  ($("im-id") as HTMLInputElement).value = "3";
-  state.diameter = info?.diameter ?? null;
-  state.symmetric = Boolean(info?.symmetries_discrete || info?.symmetries_continuous);
+  setImageId(3);
   ($("obj-id") as HTMLInputElement).value = String(obj);
   state.objId = obj;
   pickGt();
@@ -560,14 +627,21 @@ function pickGt() {
   const list = state.gtFile?.[String(imageId())];
   const entry = state.objId == null ? undefined : list?.find((o) => o.obj_id === state.objId);
   state.gt = entry ? { cameraFromModel: poseFromBop(entry.cam_R_m2c, entry.cam_t_m2c), objId: entry.obj_id } : null;
+  // The object's diameter and symmetry (models_info.json), whichever way its model came (the
+  // sample, an uploaded obj_000010.ply, an "object id" typed in): a symmetric object (the
+  // LM-O egg box and glue) is scored with ADD-S. An object it lacks: the mesh's own diameter.
+  const info = entry ? state.modelsInfo?.[String(entry.obj_id)] : undefined;
+  state.diameter = typeof info?.diameter === "number" ? info.diameter : null;
+  state.symmetric = Boolean(info?.symmetries_discrete?.length || info?.symmetries_continuous?.length);
   $("gt-note").textContent = gtNote();
 }
 
 /** Which ground truth the errors are computed against, or why there are none. */
 function gtNote(): string {
   const im = imageId();
-  if (state.gt) return `object ${state.gt.objId} in image ${im} (the errors are against it)`;
-  if (!state.gtFile) return "none loaded: no errors are computed";
+  if (state.gt)
+    return `object ${state.gt.objId} in image ${im} (the errors are against it; ${state.symmetric ? "ADD-S: the object is symmetric" : "ADD"})`;
+  if (!state.gtFile) return "none loaded: no errors are computed (load a scene_gt.json to score the result)";
   if (!state.gtFile[String(im)]) return `none for image ${im}: no errors are computed`;
   if (state.objId == null) return "no ground truth for this model: its object id is unknown (set \"object id\" by the model)";
   return `none for object ${state.objId} in image ${im}: no errors are computed`;
@@ -605,20 +679,27 @@ function download(name: string, text: string) {
 
 /** A new depth image or point cloud replaces the other, with what came with it. */
 function dropObservationExtras(keep: "depth" | "cloud"): string {
-  const dropped = [state.mask ? "mask" : "", state.rgb ? "RGB" : "", keep === "cloud" && state.gtFile ? "ground truth" : ""].filter(Boolean);
+  // A cloud's frame need not be the depth camera's: that image's ground truth does not score
+  // it. A depth PNG of the user's is another capture than the sample's image: the sample's
+  // ground truth does not score it either, while a scene_gt.json the user loaded is kept (it
+  // labels the user's captures). A scene_gt.json loaded afterwards scores either.
+  const dropGt = state.gtFile !== null && (keep === "cloud" || !state.gtUploaded);
+  const dropped = [state.mask ? "mask" : "", state.rgb ? "RGB" : "", dropGt ? "ground truth" : ""].filter(Boolean);
   state.mask = null;
   state.maskOf = null;
   state.rgb = null;
   resetFileInputs("mask-file", "rgb-file", keep === "depth" ? "cloud-file" : "depth-file");
-  if (keep === "cloud") {
-    // A cloud's frame need not be the depth camera's: that image's ground truth does not
-    // score it (a scene_gt.json loaded after the cloud does).
-    state.depth = null;
+  if (keep === "cloud") state.depth = null;
+  else state.cloud = null;
+  if (dropGt) {
     state.gtFile = null;
+    state.gtUploaded = false;
     resetFileInputs("gt-file");
-    pickGt();
-  } else state.cloud = null;
-  return dropped.length ? `The previous ${dropped.join(", ")} went with the old observation.` : "";
+  }
+  pickGt();
+  return dropped.length
+    ? `The previous ${dropped.join(", ")} went with the old observation${dropGt ? " (load this capture's scene_gt.json to score the result)" : ""}.`
+    : "";
 }
 
 function bindFiles() {
@@ -635,6 +716,9 @@ function bindFiles() {
         note(id, (await f(bytes, name)) ?? "");
         setStatus(`${name} loaded`);
       } catch (e) {
+        // A refused file is not used (the handlers change nothing before they succeed): the
+        // input must not go on naming it.
+        input.value = "";
         fieldError(id, describeFile(e, name));
         setStatus("error");
       }
@@ -644,8 +728,6 @@ function bindFiles() {
     const format = ext(name);
     if (!["off", "ply", "obj", "stl"].includes(format)) throw new Error(`unknown mesh format .${format} (OFF, PLY, OBJ, STL)`);
     state.mesh = loadMesh(b, format as "ply") as Mesh;
-    state.diameter = null;
-    state.symmetric = false;
     inputsChanged();
     state.view?.setModel(modelMesh());
     // A BOP model file (obj_000006.ply) names its object, so its ground truth applies; any
@@ -692,9 +774,21 @@ function bindFiles() {
     drawOverlay();
   });
   on("gt-file", (b) => {
-    state.gtFile = JSON.parse(new TextDecoder().decode(b));
+    // Checked before it replaces anything: a refused file leaves the earlier ground truth.
+    const file = JSON.parse(new TextDecoder().decode(b));
+    if (typeof file !== "object" || file === null || Array.isArray(file))
+      throw new Error("not a BOP scene_gt.json (an object of image ids)");
+    const list = file[String(imageId())];
+    if (!Array.isArray(list)) {
+      const ids = Object.keys(file).slice(0, 5).join(", ");
+      throw new Error(`no ground truth for image ${imageId()} in this file (it has images ${ids || "none"}${Object.keys(file).length > 5 ? "…" : ""}); set "image" first`);
+    }
+    type Entry = { obj_id?: unknown; cam_R_m2c?: unknown[]; cam_t_m2c?: unknown[] } | null;
+    const bad = (list as Entry[]).find((o) => !o || typeof o.obj_id !== "number" || !Array.isArray(o.cam_R_m2c) || o.cam_R_m2c.length !== 9 || !Array.isArray(o.cam_t_m2c) || o.cam_t_m2c.length !== 3);
+    if (bad) throw new Error(`image ${imageId()}: each entry needs obj_id, cam_R_m2c (9 numbers) and cam_t_m2c (3)`);
+    state.gtFile = file;
+    state.gtUploaded = true;
     pickGt();
-    if (!state.gtFile?.[String(imageId())]) throw new Error(`no ground truth for image ${imageId()} in this file`);
     if (state.pose) showPose(state.pose);
   });
   ($("model-unit") as HTMLSelectElement).addEventListener("change", (e) => {
@@ -733,16 +827,25 @@ function imageChanged() {
   const raw = ($("im-id") as HTMLInputElement).value.trim();
   const id = Number(raw);
   if (raw === "" || !Number.isInteger(id) || id < 0) {
-    fieldError("im-id", `image must be a whole number from 0 (an image id of scene_camera.json / scene_gt.json), not ${raw || "empty"}`);
+    fieldError("im-id", `image must be a whole number from 0 (an image id of scene_camera.json / scene_gt.json), not ${raw || "empty"}; it stays ${state.imId}`);
+    setImageId(state.imId);
     return;
   }
+  // The intrinsics form and the ground truth stay of one image: an image the camera file has
+  // no camera for is refused (the field goes back), rather than scoring the new image's
+  // ground truth with the old image's camera.
+  let camera: Camera | null = null;
   if (state.cameraText) {
     try {
-      fillForm(parseCamera(state.cameraText, id));
+      camera = parseCamera(state.cameraText, id);
     } catch (e) {
-      fieldError("im-id", `the camera file: ${describe(e)}`);
+      fieldError("im-id", `the camera file: ${describe(e)}; "image" stays ${state.imId}`);
+      setImageId(state.imId);
+      return;
     }
   }
+  if (camera) fillForm(camera);
+  setImageId(id);
   pickGt();
   inputsChanged();
   showObservation();
@@ -761,6 +864,23 @@ function fineTuneIterations(): number {
 const fineTune = () => job(async (signal) => {
   const iters = fineTuneIterations();
   const since = state.inputs;
+  // "ICP from the current pose" refines the pose shown now: taken before the result is
+  // cleared (and refused before the training, not after it, when there is none).
+  const start = methodOf("run") === "icp" ? state.pose : null;
+  if (methodOf("run") === "icp" && !start) throw new Error(NO_START_POSE);
+  try {
+    await train(iters, signal);
+  } catch (e) {
+    // A failed or cancelled training leaves the pose to refine on screen (it may be the
+    // user's, set with the gizmo), as a failed refinement does.
+    if (start && state.inputs === since) keepPose(start);
+    throw e;
+  }
+  await register("run", signal, since, start);
+});
+
+/** The fine-tuning of `fineTune`, with the loss chart (the shown result is cleared first). */
+async function train(iters: number, signal: AbortSignal) {
   clearResult();
   const chart = $("loss-chart") as HTMLCanvasElement;
   const g = chart.getContext("2d")!;
@@ -790,14 +910,16 @@ const fineTune = () => job(async (signal) => {
     },
   } as never);
   state.tuned = true;
-  await register("run", signal, since);
-});
+}
 
-/** TEASER++ and FGR are not broken on the sample, only weak there: said under the selector. */
+/** TEASER++ and FGR are not broken on the sample, only weak there: said under the selector,
+ * with how each fails there (FGR: an error, no pose; TEASER++: a wrong pose). */
 function methodSelected() {
   const m = ($("method") as HTMLSelectElement).value;
   $("method-note").textContent = /^(teaser|fgr)/.test(m)
-    ? "TEASER++ and FGR match FPFH features of the whole model against a partial, noisy, occluded view: on the bundled LM-O frame they find the pose for few objects (BENCHMARKS.md), which is expected, not a fault. BPNet, PPF or RANSAC + ICP do better there."
+    ? "TEASER++ and FGR match FPFH features of the whole model against a partial, noisy, occluded view: on the bundled LM-O frame they find the pose for few objects (BENCHMARKS.md), which is expected, not a fault. " +
+      "FGR usually finds no pose there: it ends with the error \"FGR found no pose\" (REGISTRATION_FAILED), not a wrong pose. TEASER++ usually returns a pose, a wrong one: check it against the ground truth. " +
+      "BPNet, PPF or RANSAC + ICP do better there."
     : "";
 }
 
@@ -825,6 +947,7 @@ async function main() {
   (window as unknown as { __litPixels: () => Promise<number> }).__litPixels = async () => (await state.view?.litPixels()) ?? 0;
   (window as unknown as { __observed: () => unknown }).__observed = () => state.view?.observedStats() ?? null;
   (window as unknown as { __gizmoMode: () => string }).__gizmoMode = () => state.view?.gizmoMode ?? "";
+  (window as unknown as { __scoring: () => unknown }).__scoring = () => ({ symmetric: state.symmetric, diameter: state.diameter });
   bindFiles();
   bindFields();
   $("load-sample").addEventListener("click", () => void loadSample(Number(sel.value)));
@@ -868,7 +991,7 @@ async function main() {
       return;
     }
     const { rotation: R, translation: t } = poseToBop(state.pose);
-    const im = ($("im-id") as HTMLInputElement).value;
+    const im = String(imageId());
     download("scene_gt.json", JSON.stringify({ [im]: [{ cam_R_m2c: R, cam_t_m2c: t, obj_id: state.objId }] }, null, 1));
   });
   if (!(await loadSample(5))) return;
