@@ -158,15 +158,14 @@ fn propagate(
     }
 }
 
-/// A part whose propagated normals face `eye` at this share or more (with one sign), `eye`
-/// outside the part's bounding box, is taken as a view from `eye`. A camera view's share is
-/// below 1 only by the normals at its silhouettes and noise (the LM-O can's: 0.87); a whole
-/// object seen from outside has about half.
-pub const VIEW_AGREEMENT: f32 = 0.75;
-
-/// Parts below this share of the points (or 10 points) vote against the whole cloud's
-/// centroid: a fragment's own centroid says nothing about which side is out.
-pub const SMALL_PART: f32 = 0.01;
+/// A cloud is taken as a view from `eye` when fewer than this share of its points lie behind
+/// another along the rays from `eye` ([`looks_like_a_view`]): a camera sees one layer (a
+/// tabletop), a whole object seen from outside has two (about half behind). Strict: a flat
+/// object's full scan seen edge-on has few points behind, and a cloud wrongly taken as a view
+/// gets half its normals inward, while a view taken as an object only falls back to the
+/// outward vote (the LM-O can's masked points, 17 % behind with the mask's stray background:
+/// 87 % of its normals still face the camera).
+pub const MAX_OCCLUDED: f32 = 0.1;
 
 /// The sign a part's normals get.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -177,13 +176,74 @@ enum Sign {
     Flip,
 }
 
+/// Whether `points` could all have been seen from `eye`: every point within 80° of their mean
+/// direction from `eye` (a camera's field of view), and fewer than [`MAX_OCCLUDED`] of them
+/// more than 5 % of the cloud's extent behind the nearest point in their direction (a
+/// z-buffer over the gnomonic projection, about 8 points per cell).
+pub fn looks_like_a_view(points: &[Vec3], eye: Vec3) -> bool {
+    let dirs: Vec<(Vec3, f32)> = points
+        .iter()
+        .filter_map(|p| {
+            let v = *p - eye;
+            let r = v.length();
+            (r > 0.0).then(|| (v / r, r))
+        })
+        .collect();
+    let Some(axis) = dirs.iter().map(|(d, _)| *d).sum::<Vec3>().try_normalize() else {
+        return false;
+    };
+    let min_cos = 10f32.to_radians().sin(); // 80° from the axis
+    if dirs.len() < 16 || dirs.iter().any(|(d, _)| d.dot(axis) < min_cos) {
+        return false;
+    }
+    let (e1, e2) = axis.any_orthonormal_pair();
+    let uv: Vec<(f32, f32)> = dirs
+        .iter()
+        .map(|(d, _)| (d.dot(e1) / d.dot(axis), d.dot(e2) / d.dot(axis)))
+        .collect();
+    let (mut lo, mut hi) = (
+        (f32::INFINITY, f32::INFINITY),
+        (f32::NEG_INFINITY, f32::NEG_INFINITY),
+    );
+    for &(u, v) in &uv {
+        lo = (lo.0.min(u), lo.1.min(v));
+        hi = (hi.0.max(u), hi.1.max(v));
+    }
+    let side = ((dirs.len() / 8).max(1) as f32).sqrt().ceil() as usize;
+    let cell = |(u, v): (f32, f32)| {
+        let at = |x: f32, a: f32, b: f32| {
+            let t = if b > a { (x - a) / (b - a) } else { 0.0 };
+            ((t * side as f32) as usize).min(side - 1)
+        };
+        at(u, lo.0, hi.0) * side + at(v, lo.1, hi.1)
+    };
+    let mut nearest = vec![f32::INFINITY; side * side];
+    for (&c, (_, r)) in uv.iter().zip(&dirs) {
+        let k = cell(c);
+        nearest[k] = nearest[k].min(*r);
+    }
+    // Behind by more than 5 % of the extent and 3 cell widths at that range: a surface seen at
+    // a grazing angle (a cylinder's sides) falls that steeply across a cell, a back layer lies
+    // a whole thickness behind.
+    let extent = crate::cloud::bounds(points).map_or(0.0, |(a, b)| (b - a).length());
+    let width = ((hi.0 - lo.0).max(hi.1 - lo.1) / side as f32).max(0.0);
+    let behind = uv
+        .iter()
+        .zip(&dirs)
+        .filter(|(c, (_, r))| {
+            let front = nearest[cell(**c)];
+            *r > front + (0.05 * extent).max(3.0 * width * front)
+        })
+        .count();
+    (behind as f32) < MAX_OCCLUDED * dirs.len() as f32
+}
+
 /// Per part, how its propagated normals are signed.
 ///
-/// - A view ([`Sign::TowardEye`]): `eye` lies outside the part's bounding box and at least
-///   [`VIEW_AGREEMENT`] of its normals face `eye` with one sign (every surface a camera sees
-///   faces it: a camera-frame capture saved without normals).
-/// - Otherwise outward: most normals point away from the part's centroid (the whole cloud's
-///   for a part below [`SMALL_PART`]).
+/// - A view ([`Sign::TowardEye`] for every part) when the cloud [`looks_like_a_view`] from
+///   `eye` (every surface a camera sees faces it: a camera-frame capture saved without normals).
+/// - Otherwise outward: most normals point away from the part's centroid (a fragment's own:
+///   a convex leg of a bed is outward about its own centre, not the bed's).
 fn part_signs(
     points: &[Vec3],
     normals: &[Vec3],
@@ -193,46 +253,26 @@ fn part_signs(
 ) -> Vec<Sign> {
     let mut sum = vec![Vec3::ZERO; parts];
     let mut count = vec![0usize; parts];
-    let mut lo = vec![Vec3::splat(f32::INFINITY); parts];
-    let mut hi = vec![Vec3::splat(f32::NEG_INFINITY); parts];
     for (p, &l) in points.iter().zip(part) {
         sum[l] += *p;
         count[l] += 1;
-        lo[l] = lo[l].min(*p);
-        hi[l] = hi[l].max(*p);
     }
-    let whole = sum.iter().copied().sum::<Vec3>() / points.len().max(1) as f32;
-    let small = ((points.len() as f32 * SMALL_PART) as usize).max(10);
     let centre: Vec<Vec3> = (0..parts)
-        .map(|l| {
-            if count[l] < small {
-                whole
-            } else {
-                sum[l] / count[l] as f32
-            }
-        })
+        .map(|l| sum[l] / count[l].max(1) as f32)
         .collect();
-    let (mut outward, mut facing) = (vec![0i64; parts], vec![0usize; parts]);
+    let mut outward = vec![0i64; parts];
     for ((p, n), &l) in points.iter().zip(normals).zip(part) {
         let d = n.dot(*p - centre[l]);
         outward[l] += (d > 0.0) as i64 - (d < 0.0) as i64;
-        if let Some(e) = eye {
-            facing[l] += (n.dot(e - *p) > 0.0) as usize;
-        }
     }
+    // A view is decided for the whole cloud, by occlusion (a flat fragment of a full scan
+    // faces any point off its plane with one sign, so the normals cannot tell).
+    let view = eye.is_some_and(|e| looks_like_a_view(points, e));
     (0..parts)
-        .map(|l| {
-            let share = facing[l] as f32 / count[l].max(1) as f32;
-            let view = eye.is_some_and(|e| {
-                let outside = e.cmplt(lo[l]).any() || e.cmpgt(hi[l]).any();
-                let one_sign = share >= VIEW_AGREEMENT || share <= 1.0 - VIEW_AGREEMENT;
-                outside && count[l] >= small && one_sign
-            });
-            match (view, outward[l] < 0) {
-                (true, _) => Sign::TowardEye,
-                (false, true) => Sign::Flip,
-                (false, false) => Sign::Keep,
-            }
+        .map(|l| match (view, outward[l] < 0) {
+            (true, _) => Sign::TowardEye,
+            (false, true) => Sign::Flip,
+            (false, false) => Sign::Keep,
         })
         .collect()
 }
@@ -342,6 +382,23 @@ mod tests {
             .filter(|(p, n)| n.dot(**p - centre) <= 0.0)
             .count();
         assert_eq!(inward, 0);
+    }
+
+    #[test]
+    fn a_view_is_one_layer_a_whole_object_is_two() {
+        // The sphere from 30 radii away: its back half lies behind its front half.
+        let sphere = scrambled_sphere(2000);
+        assert!(!looks_like_a_view(&sphere.points, Vec3::ZERO));
+        // Its front half alone is one layer.
+        let front: Vec<Vec3> = sphere
+            .points
+            .iter()
+            .copied()
+            .filter(|p| (*p - Vec3::new(5.0, -2.0, 30.0)).dot(-*p) > 0.0)
+            .collect();
+        assert!(looks_like_a_view(&front, Vec3::ZERO));
+        // An eye inside the cloud sees no single view.
+        assert!(!looks_like_a_view(&front, Vec3::new(5.0, -2.0, 30.0)));
     }
 
     #[test]

@@ -1055,8 +1055,9 @@ fn the_lmo_models_are_wound_outward_already() {
 }
 
 /// The LM-O can's camera-frame points given as a cloud file (no viewpoint, the CLI's default
-/// for files): their normals still face the camera at the origin — the part reads as a view
-/// from there — and PPF registers it as from the depth image.
+/// for files): the mask's stray background puts 17 % of the points behind others, so it is
+/// not taken as a view, and the outward vote still turns most normals to the camera (a
+/// convex object's visible side); PPF registers it as from the depth image.
 #[test]
 fn a_camera_frame_cloud_without_a_viewpoint_keeps_camera_facing_normals() {
     let (model, target, gt) = lmo();
@@ -1075,7 +1076,7 @@ fn a_camera_frame_cloud_without_a_viewpoint_keeps_camera_facing_normals() {
         .filter(|(q, n)| n.dot(-**q) > 0.0)
         .count();
     assert!(
-        facing * 100 >= 99 * normals.len(),
+        facing * 100 >= 85 * normals.len(),
         "{facing} of {} normals face the camera",
         normals.len()
     );
