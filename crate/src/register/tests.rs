@@ -1000,9 +1000,10 @@ fn poses_nothing_supports_and_inputs_that_determine_none_are_errors() {
 /// full scan of itself moved by a known pose, without normals and with no known viewpoint:
 /// the global feature methods need outward normals on both sides. Before, the model's
 /// samples took each face's winding and the scan's PCA normals pointed at the origin: FGR
-/// ended 80–100° off and TEASER++ 87–179°. Now the model's faces are turned outward
-/// (`mesh::winding`), and with no viewpoint both clouds get the same PCA normals, oriented
-/// along the surface (`prep::orient`).
+/// ended 80–100° off and TEASER++ 87–179°. Now, with no viewpoint, both clouds get the same
+/// PCA normals, oriented along the surface and outward (`prep::orient`; the model's face
+/// normals are not used then). The face-winding fix (`mesh::winding`, counted here) is what
+/// serves the same mesh against a camera view, where the model keeps its samples' normals.
 #[test]
 fn global_methods_register_a_full_scan_of_a_mesh_with_mixed_winding() {
     let mesh = crate::io::load_mesh_file(
