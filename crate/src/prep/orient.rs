@@ -1,9 +1,9 @@
 //! Consistent normal orientation for a cloud seen from no single viewpoint (a full scan, a
 //! merged cloud, a mesh's sample): Hoppe et al.'s propagation over the k-nearest-neighbour
 //! graph (SIGGRAPH 1992; Open3D's `OrientNormalsConsistentTangentPlane`), then one sign per
-//! connected part: toward a given eye when the part looks like a view from it (a camera-frame
-//! capture saved as a file: every surface a camera sees faces it), else so that most normals
-//! point away from the part's centroid.
+//! connected part, so that most normals point away from the part's centroid — unless the
+//! cloud looks like a view from a given eye (a camera-frame capture saved as a file: every
+//! surface a camera sees faces it), when each normal simply faces the eye.
 //!
 //! PCA normals have no sign. Toward a viewpoint is the right sign for a depth capture, but
 //! toward an arbitrary point (say the origin, beside a full scan) flips half of a closed
@@ -26,10 +26,10 @@ use crate::knn::KdIndex;
 /// Neighbours of the propagation graph (Open3D's default for the tangent-plane orientation).
 pub const ORIENT_NEIGHBOURS: usize = 10;
 
-/// `cloud` with its normals flipped to be consistent along the surface and, per connected
-/// part of the `k`-nearest-neighbour graph, given one sign ([`part_signs`]): toward `eye`
-/// when the part looks like a view from it, else outward. The points and the normals' lines
-/// are unchanged.
+/// `cloud` with its normals facing `eye` when the cloud [`looks_like_a_view`] from it; else
+/// flipped to be consistent along the surface and, per connected part of the
+/// `k`-nearest-neighbour graph, outward ([`inward_parts`]). The points and the normals'
+/// lines are unchanged.
 ///
 /// Errors: no normals ([`PrepError::NoNormals`]), `k < 1`, non-finite points.
 pub fn orient_consistently(
@@ -45,6 +45,16 @@ pub fn orient_consistently(
     }
     check_finite(&cloud.points)?;
     let points = &cloud.points;
+    // A view is decided for the whole cloud, by occlusion (a flat fragment of a full scan
+    // faces any point off its plane with one sign, so the normals cannot tell); its normals
+    // need no propagation.
+    if let Some(e) = eye.filter(|e| looks_like_a_view(points, *e)) {
+        let toward = |(n, p): (&Vec3, &Vec3)| if n.dot(e - *p) < 0.0 { -*n } else { *n };
+        return Ok(PointCloud {
+            points: points.clone(),
+            normals: Some(normals.iter().zip(points).map(toward).collect()),
+        });
+    }
     let index = KdIndex::build(points)?;
     // Itself and k others, at most every point.
     let k = k.min(points.len());
@@ -78,14 +88,9 @@ pub fn orient_consistently(
         propagate(seed, parts, &adjacent, &mut oriented, &mut part);
         parts += 1;
     }
-    let signs = part_signs(points, &oriented, &part, parts, eye);
-    for ((n, p), &l) in oriented.iter_mut().zip(points).zip(&part) {
-        let flip = match (signs[l], eye) {
-            (Sign::TowardEye, Some(e)) => n.dot(e - *p) < 0.0,
-            (Sign::Flip, _) => true,
-            _ => false,
-        };
-        if flip {
+    let inward = inward_parts(points, &oriented, &part, parts);
+    for (n, &l) in oriented.iter_mut().zip(&part) {
+        if inward[l] {
             *n = -*n;
         }
     }
@@ -167,15 +172,6 @@ fn propagate(
 /// 87 % of its normals still face the camera).
 pub const MAX_OCCLUDED: f32 = 0.1;
 
-/// The sign a part's normals get.
-#[derive(Clone, Copy, Debug, PartialEq)]
-enum Sign {
-    /// A view from the eye: each normal toward the eye, as a camera's are.
-    TowardEye,
-    Keep,
-    Flip,
-}
-
 /// Whether `points` could all have been seen from `eye`: every point within 80° of their mean
 /// direction from `eye` (a camera's field of view), and fewer than [`MAX_OCCLUDED`] of them
 /// more than 5 % of the cloud's extent behind the nearest point in their direction (a
@@ -238,19 +234,10 @@ pub fn looks_like_a_view(points: &[Vec3], eye: Vec3) -> bool {
     (behind as f32) < MAX_OCCLUDED * dirs.len() as f32
 }
 
-/// Per part, how its propagated normals are signed.
-///
-/// - A view ([`Sign::TowardEye`] for every part) when the cloud [`looks_like_a_view`] from
-///   `eye` (every surface a camera sees faces it: a camera-frame capture saved without normals).
-/// - Otherwise outward: most normals point away from the part's centroid (a fragment's own:
-///   a convex leg of a bed is outward about its own centre, not the bed's).
-fn part_signs(
-    points: &[Vec3],
-    normals: &[Vec3],
-    part: &[usize],
-    parts: usize,
-    eye: Option<Vec3>,
-) -> Vec<Sign> {
+/// Per part, whether most of its propagated normals point toward the part's centroid (then
+/// the part is flipped; a fragment's own centroid: a convex leg of a bed is outward about its
+/// own centre, not the bed's).
+fn inward_parts(points: &[Vec3], normals: &[Vec3], part: &[usize], parts: usize) -> Vec<bool> {
     let mut sum = vec![Vec3::ZERO; parts];
     let mut count = vec![0usize; parts];
     for (p, &l) in points.iter().zip(part) {
@@ -265,16 +252,7 @@ fn part_signs(
         let d = n.dot(*p - centre[l]);
         outward[l] += (d > 0.0) as i64 - (d < 0.0) as i64;
     }
-    // A view is decided for the whole cloud, by occlusion (a flat fragment of a full scan
-    // faces any point off its plane with one sign, so the normals cannot tell).
-    let view = eye.is_some_and(|e| looks_like_a_view(points, e));
-    (0..parts)
-        .map(|l| match (view, outward[l] < 0) {
-            (true, _) => Sign::TowardEye,
-            (false, true) => Sign::Flip,
-            (false, false) => Sign::Keep,
-        })
-        .collect()
+    outward.iter().map(|&v| v < 0).collect()
 }
 
 #[cfg(test)]

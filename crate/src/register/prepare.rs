@@ -183,9 +183,9 @@ fn prepare_method_clouds(
 }
 
 /// PCA normals of an observation without its own: toward the camera where the viewpoint is
-/// known (a depth capture: the origin), else consistent along the surface and, per part,
-/// toward the frame's origin if the part looks like a view from there (a camera-frame capture
-/// saved as a file), outward otherwise ([`orient_consistently`]; toward the origin
+/// known (a depth capture: the origin); else toward the frame's origin if the cloud looks
+/// like a view from there (a camera-frame capture saved as a file), consistent along the
+/// surface and outward per part otherwise ([`orient_consistently`]; toward the origin
 /// regardless flipped half of a full scan).
 fn target_normals_for(
     target: &PointCloud,
@@ -197,8 +197,8 @@ fn target_normals_for(
     }
 }
 
-/// PCA normals oriented consistently along the surface, toward `eye` for a part seen from it,
-/// else outward ([`orient_consistently`]).
+/// PCA normals toward `eye` for a cloud seen from it, else oriented consistently along the
+/// surface and outward ([`orient_consistently`]).
 fn oriented_normals(
     cloud: &PointCloud,
     eye: Option<Vec3>,
