@@ -18,13 +18,18 @@
 // is scored with ADD-S and its models_info.json diameter; a depth PNG of the user's drops the
 // sample's ground truth (not the user's own scene_gt.json); an image the camera file lacks is
 // refused; a refused scene_gt.json leaves its input empty; fine-tune works with "ICP from
-// the current pose"; the overlay samples a mesh once, not on each redraw. Screenshots go to
-// out/demo/.
+// the current pose"; the overlay samples a mesh once, not on each redraw. A depth PNG of the
+// user's with no camera file never runs on the sample's intrinsics unsaid: of the sample's
+// size the form says they are the sample's (a camera file or a typed field takes that back),
+// of another size they are cleared and a run is refused naming them until a camera JSON comes;
+// re-picking the sample restores its own. A sample that fails to load is named by the error,
+// and the selector goes back to the object that is loaded. Screenshots go to out/demo/.
 //   node tests/browser/demo.mjs      (needs web/dist: `npm run build` in web/, and chromium)
 import { existsSync, mkdirSync, readFileSync, writeFileSync } from "node:fs";
 import path from "node:path";
 import { fileURLToPath } from "node:url";
 import { createRequire } from "node:module";
+import { deflateSync, inflateSync } from "node:zlib";
 
 const here = path.dirname(fileURLToPath(import.meta.url));
 const root = path.resolve(here, "../..");
@@ -41,6 +46,36 @@ if (!existsSync(chromium)) fail(`${chromium} is missing (scripts/setup installs 
 if (!existsSync(path.join(web, "dist/index.html"))) fail("web/dist is missing: npm run build in web/ (scripts/demo does it)");
 if (!existsSync(lmo)) fail(`real-data directory ${lmo} is missing`);
 mkdirSync(out, { recursive: true });
+
+/** CRC-32 (PNG's chunk checksum). */
+const crc32 = (bytes) => {
+  let c = ~0;
+  for (const b of bytes) {
+    c ^= b;
+    for (let k = 0; k < 8; k++) c = (c >>> 1) ^ (0xedb88320 & -(c & 1));
+  }
+  return ~c >>> 0;
+};
+/** A non-interlaced PNG cut to its top `rows` rows: a scanline's filter reads only the rows
+ * above it, so the filtered scanlines are kept as they are (a depth image of another size). */
+function cropPng(png, rows) {
+  const chunks = [];
+  for (let o = 8; o < png.length; o += 12 + png.readUInt32BE(o))
+    chunks.push([png.toString("latin1", o + 4, o + 8), png.subarray(o + 8, o + 8 + png.readUInt32BE(o))]);
+  const ihdr = Buffer.from(chunks.find(([t]) => t === "IHDR")[1]);
+  if (ihdr[8] !== 16 || ihdr[9] !== 0 || ihdr[12] !== 0) fail("cropPng: expected a 16-bit grey, non-interlaced PNG");
+  const stride = 1 + 2 * ihdr.readUInt32BE(0);
+  const raw = inflateSync(Buffer.concat(chunks.filter(([t]) => t === "IDAT").map(([, d]) => d)));
+  ihdr.writeUInt32BE(rows, 4);
+  const chunk = (type, data) => {
+    const body = Buffer.concat([Buffer.from(type, "latin1"), data]);
+    const len = Buffer.alloc(4), crc = Buffer.alloc(4);
+    len.writeUInt32BE(data.length);
+    crc.writeUInt32BE(crc32(body));
+    return Buffer.concat([len, body, crc]);
+  };
+  return Buffer.concat([png.subarray(0, 8), chunk("IHDR", ihdr), chunk("IDAT", deflateSync(raw.subarray(0, rows * stride))), chunk("IEND", Buffer.alloc(0))]);
+}
 
 const { preview } = await import(path.join(web, "node_modules/vite/dist/node/index.js"));
 const { chromium: pw } = createRequire(path.join(root, "pkg/package.json"))("playwright-core");
@@ -159,7 +194,24 @@ try {
   const depthNote = await page.textContent('.note[data-for="depth-file"]');
   check(/^none loaded/.test(await text("result-gt")) && /ground truth/.test(depthNote),
     `an uploaded depth PNG drops the sample's ground truth: "${await text("result-gt")}"; "${depthNote}"`);
+  // No camera file came with it, and it is the sample's size (640×480): the intrinsics stay
+  // the sample's, and a visible note says so; a run still goes, the note beside it.
+  const intrNote = '[data-testid="intrinsics-note"]';
+  /** The note's text; null where the page has no such note (the check fails, not the test). */
+  const intrinsicsNote = () => page.evaluate((sel) => document.querySelector(sel)?.textContent ?? null, intrNote);
+  const sameNote = await intrinsicsNote();
+  const sameFx = await page.inputValue("#fx");
+  check((await page.isVisible(intrNote)) && /^Check the intrinsics: fx, fy, cx, cy and the depth scale are still the bundled sample's \(its 640×480 LM-O camera\)/.test(sameNote) && sameFx === "572.4114",
+    `a depth PNG of the sample's size, with no camera file, keeps the sample's intrinsics (fx ${sameFx}) and says so: "${sameNote}"`);
+  const withNote = await run("ransac+icp");
+  check(withNote.status.endsWith("done") && (await page.isVisible(intrNote)), `a run still goes with the sample's intrinsics, the note visible: ${withNote.status} ${withNote.error}`);
+  // A typed field is the user's (off the note); a camera file takes the note away.
+  await setField("#fx", "572.5");
+  const typedNote = await intrinsicsNote();
   await upload("camera-file", path.join(lmo, "test/000002/scene_camera.json"));
+  const fileNote = await intrinsicsNote();
+  check(/^Check the intrinsics: fy, cx, cy and the depth scale are still/.test(typedNote) && fileNote === "" && !(await page.isVisible(intrNote)) && (await page.inputValue("#fx")) === "572.4114",
+    `typing fx takes it off the note ("${String(typedNote).slice(0, 60)}…"); the camera file clears the note ("${fileNote}")`);
   await upload("gt-file", path.join(lmo, "test/000002/scene_gt.json"));
   // The user's own scene_gt.json stays with a next depth PNG of theirs.
   // (Under another name: the input still holds the first file, and the same one again is no change.)
@@ -315,9 +367,46 @@ try {
   const picked = [await page.inputValue('[data-testid="object"]'), await page.inputValue("#obj-id"), await text("result-gt"), await text("error-message")];
   check(twice === "sample loaded" && picked[0] === "9" && picked[1] === "9" && /^object 9 in image 3/.test(picked[2]) && picked[3] === "",
     `two picks during a run load the latest: ${twice}, selector ${picked[0]}, object id ${picked[1]}, "${picked[2]}", error "${picked[3]}"`);
+
+  // A sample that fails to load (its model answers 404): the error names the object, and the
+  // selector goes back to the object that is loaded (9), not the one that failed.
+  const model12 = "**/sample/models/obj_000012.ply";
+  await page.route(model12, (r) => r.fulfill({ status: 404, contentType: "text/plain", body: "not found" }));
+  await page.evaluate(() => (document.querySelector('[data-testid="status"]').textContent = "picking"));
+  await page.selectOption('[data-testid="object"]', "12");
+  const failedLoad = await waitStatus(/^(sample loaded|error)$/);
+  const failedPick = [await page.inputValue('[data-testid="object"]'), await page.inputValue("#obj-id"), await text("result-gt"), await text("error-message")];
+  await page.unroute(model12);
+  check(failedLoad === "error" && failedPick[0] === "9" && failedPick[1] === "9" && /^object 9 in image 3/.test(failedPick[2]) &&
+    /sample object 12 could not be loaded: .*obj_000012\.ply: HTTP 404/.test(failedPick[3]),
+    `a failed sample load names the object and the selector shows the loaded one: ${failedLoad}, selector ${failedPick[0]}, object id ${failedPick[1]}, "${failedPick[2]}", "${failedPick[3]}"`);
+
+  // A depth PNG of another size than the sample's (its top 400 rows), with no camera file:
+  // the sample's intrinsics are cleared, the view drops the old points, and a run is refused
+  // naming the fields; with a camera JSON (a dataset camera.json) it runs.
+  const intr = () => page.evaluate(() => ["fx", "fy", "cx", "cy", "depth-scale"].map((id) => document.getElementById(id).value).join(","));
+  await upload("depth-file", { name: "cropped_640x400.png", mimeType: "image/png", buffer: cropPng(readFileSync(path.join(lmo, "test/000002/depth/000003.png")), 400) });
+  const clearedNote = await page.textContent('.note[data-for="depth-file"]');
+  const clearedFields = await intr();
+  const clearedView = await page.evaluate(() => window.__observed());
+  const clearedErr = await text("intrinsics-error");
+  const refused = await run("ransac+icp");
+  check(refused.status === "error" && /^the camera intrinsics are missing: enter fx, fy, cx, cy and the depth scale, or load a camera JSON/.test(refused.error) &&
+    /^the camera intrinsics are missing: enter fx/.test(clearedErr) && clearedFields === ",,,," && clearedView === null &&
+    /640×400, not the sample camera's 640×480: the sample's fx, fy, cx, cy and the depth scale were cleared/.test(clearedNote) && !(await text("result-pose")),
+    `a depth PNG of another size clears the sample's intrinsics ("${clearedFields}", view ${clearedView ? "kept" : "cleared"}) and the run is refused naming them: ${refused.status} "${refused.error}"; "${clearedNote}"`);
+  await upload("camera-file", { name: "camera.json", mimeType: "application/json", buffer: Buffer.from(JSON.stringify({ fx: 572.4114, fy: 573.57043, cx: 325.2611, cy: 242.04899, depth_scale: 1 })) });
+  const croppedRun = await run("bpnet+icp");
+  const croppedPose = (await text("result-pose")).trim().split(/\s+/).map(Number);
+  check(croppedRun.status.endsWith("done") && croppedPose.length === 16 && croppedPose.every(Number.isFinite) && (await text("intrinsics-error")) === "" && (await intrinsicsNote()) === "" && (await page.evaluate(() => window.__observed())) !== null,
+    `after a camera JSON the 640×400 depth PNG registers: ${croppedRun.status} ${croppedRun.error} (intrinsics ${await intr()})`);
+  // Re-picking the sample restores its own intrinsics, and no note is left.
   await page.selectOption('[data-testid="object"]', "5");
   await waitStatus(/^(sample loaded|error)$/);
   const samplings0 = await page.evaluate(() => window.__overlaySamplings ?? 0);
+  const restored = await intr();
+  check(restored === "572.4114,573.57043,325.2611,242.04899,1" && (await intrinsicsNote()) === "" && (await page.textContent('.note[data-for="depth-file"]')) === "" && (await text("error-message")) === "",
+    `re-picking the sample restores its intrinsics (${restored}) and clears the notes`);
 
   // TEASER++ and FGR carry the hint that they are weak on this frame.
   await page.selectOption('[data-testid="method"]', "teaser+icp");

@@ -28,6 +28,20 @@ const state: {
   /** The camera file's text, so a change of "image" can pick that image's camera (the
    * intrinsics form, which the file fills, is the camera a run uses). */
   cameraText: string | null;
+  /** The camera file's text is the sample's scene_camera.json (not a file of the user's). */
+  cameraIsSample: boolean;
+  /** The intrinsics fields that still hold the bundled sample's values: filled by a sample
+   * load (or by "image" from the sample's camera file), neither by a camera file of the
+   * user's nor typed since. With a depth PNG of the user's they are another camera's: the
+   * page says so, or clears them (`sampleIntrinsicsForDepth`, `intrinsicsNote`). */
+  sampleFields: Set<string>;
+  /** The image size of the sample's camera (its depth image); null before a sample loaded. */
+  sampleSize: { width: number; height: number } | null;
+  /** The depth image is the sample's (false: a depth PNG of the user's). */
+  depthIsSample: boolean;
+  /** The sample object loaded last (null: none has loaded): the selector goes back to it
+   * when a pick fails or is cancelled. */
+  sampleObj: number | null;
   mask: Uint8Array | null;
   /** The object whose ground truth the mask was computed from (the sample: it has no
    * mask_visib/); null for a mask file or no mask. Another model makes such a mask wrong. */
@@ -62,13 +76,17 @@ const state: {
   workerBackend: string;
   view: View | null;
 } = {
-  inputs: 0, mesh: null, meshUnitScale: 1, depth: null, cameraText: null, mask: null, maskOf: null,
+  inputs: 0, mesh: null, meshUnitScale: 1, depth: null, cameraText: null, cameraIsSample: false, sampleFields: new Set(),
+  sampleSize: null, depthIsSample: false, sampleObj: null, mask: null, maskOf: null,
   cloud: null, rgb: null, gt: null, gtFile: null, gtUploaded: false, modelsInfo: null, imId: 3, diameter: null, symmetric: false, objId: null, pose: null,
   matches: null, running: null, ended: Promise.resolve(), worker: null, tuned: false, workerNotes: [], workerBackend: "", view: null,
 };
 
 /** The result table's cells that belong to one result (the ground-truth row does not). */
 const RESULT_FIELDS = ["rot-err", "trans-err", "add-ok", "add", "confidence", "fitness", "timings", "bop-r", "bop-t", "pose"];
+/** The intrinsics fields (ids), and how a message names each. */
+const INTRINSICS = ["fx", "fy", "cx", "cy", "depth-scale"];
+const FIELD_NAMES: Record<string, string> = { fx: "fx", fy: "fy", cx: "cx", cy: "cy", "depth-scale": "the depth scale" };
 const FILE_INPUTS = ["model-file", "depth-file", "camera-file", "mask-file", "cloud-file", "rgb-file", "gt-file"];
 const BUSY = "a job is running: wait for it or cancel it first";
 const NO_GPU_NOTE = "WebGPU compute is unavailable here (navigator.gpu is missing: another browser, or a page not served from localhost/https); registration runs on the CPU.";
@@ -161,8 +179,11 @@ function setImageId(id: number) {
  * a bad field is an error naming it, never silently replaced by the file's value. */
 function cameraFromForm(): Camera {
   const raw = (id: string) => ($(id) as HTMLInputElement).value.trim();
-  if (["fx", "fy", "cx", "cy"].every((id) => raw(id) === ""))
-    throw new Error("the camera intrinsics are missing: load scene_camera.json or fill fx, fy, cx, cy");
+  // Several empty fields (a depth PNG of another size than the sample's clears them): all of
+  // them are named at once; a single one below, with what it is.
+  const empty = INTRINSICS.filter((id) => raw(id) === "");
+  if (empty.length > 1)
+    throw new Error(`the camera intrinsics are missing: enter ${fieldList(empty)}, or load a camera JSON (scene_camera.json)`);
   const read = (id: string, label: string, what: string, positive: boolean) => {
     const r = raw(id);
     if (r === "") throw new Error(`${label} is empty: fill it (${what}) or load scene_camera.json`);
@@ -187,13 +208,55 @@ function shownCamera(): Camera | null {
   }
 }
 
-function fillForm(c: Camera) {
+/** "fx, cy and the depth scale": the fields `ids`, in the form's order. */
+function fieldList(ids: Iterable<string>): string {
+  const names = INTRINSICS.filter((id) => [...ids].includes(id)).map((id) => FIELD_NAMES[id]);
+  return names.length > 1 ? `${names.slice(0, -1).join(", ")} and ${names[names.length - 1]}` : (names[0] ?? "");
+}
+
+/** Fills the intrinsics form with `c`, from the bundled sample's camera or from the user's
+ * camera file (which fields hold the sample's values is kept: `state.sampleFields`). */
+function fillForm(c: Camera, from: "sample" | "file") {
   const set = (id: string, x: number) => (($(id) as HTMLInputElement).value = String(x));
   set("fx", c.K[0]);
   set("fy", c.K[4]);
   set("cx", c.K[2]);
   set("cy", c.K[5]);
   set("depth-scale", c.depthScale);
+  state.sampleFields = new Set(from === "sample" ? INTRINSICS : []);
+}
+
+/**
+ * A depth PNG of the user's came without a camera file, and intrinsics fields still hold the
+ * sample's values: those are the camera of the sample's image, not of this one. Of another
+ * size than the sample's image they cannot be right: they are cleared, so that a run is
+ * refused naming them until they are entered or a camera file is loaded. Of the same size
+ * they stay, and the note by the form says they are the sample's (`intrinsicsNote`). Returns
+ * a note for the depth input.
+ */
+function sampleIntrinsicsForDepth(depth: Depth): string {
+  // The sample's scene_camera.json holds the cameras of the sample's images, none of this
+  // one's: "image" must not fill the form from it (a camera file of the user's stays).
+  if (state.cameraIsSample) {
+    state.cameraText = null;
+    state.cameraIsSample = false;
+  }
+  const s = state.sampleSize;
+  if (!s || !state.sampleFields.size || (depth.width === s.width && depth.height === s.height)) return "";
+  const names = fieldList(state.sampleFields);
+  for (const id of state.sampleFields) ($(id) as HTMLInputElement).value = "";
+  state.sampleFields = new Set();
+  return `This image is ${depth.width}×${depth.height}, not the sample camera's ${s.width}×${s.height}: the sample's ${names} were cleared (enter your camera's, or load its camera JSON).`;
+}
+
+/** The warning by the intrinsics form: a depth PNG of the user's is back-projected with
+ * fields that are still the sample's (its camera, not necessarily the user's). */
+function intrinsicsNote(): string {
+  if (!state.depth || state.cloud || state.depthIsSample || !state.sampleFields.size) return "";
+  const n = state.sampleFields.size;
+  const size = state.sampleSize ? `${state.sampleSize.width}×${state.sampleSize.height} ` : "";
+  return `Check the intrinsics: ${fieldList(state.sampleFields)} ${n > 1 ? "are" : "is"} still the bundled sample's (its ${size}LM-O camera), not read from your depth PNG. ` +
+    `Enter your camera's or load its camera JSON (scene_camera.json); a run uses ${n > 1 ? "them" : "it"} as shown.`;
 }
 
 /** The observed points: the cloud file, or the depth back-projected inside the mask. */
@@ -257,6 +320,7 @@ function copyMesh(m: Mesh): Mesh {
 /** The observed points in the 3D view; a bad intrinsics field is said next to the form. */
 function showObservation() {
   fieldError("intrinsics", "");
+  note("intrinsics", intrinsicsNote());
   const view = state.view;
   if (!view) return;
   let pts: Float32Array;
@@ -264,6 +328,8 @@ function showObservation() {
     pts = scenePoints();
   } catch (e) {
     if (state.depth && !state.cloud) fieldError("intrinsics", describe(e));
+    // The previous observation's points do not stand for this one.
+    view.clearObserved();
     return;
   }
   // A depth capture is seen from its sensor; a cloud is framed on its own extent (the view).
@@ -561,7 +627,28 @@ async function loadSample(obj: number): Promise<boolean> {
   if (state.running) setStatus(`cancelling the running job to load object ${obj}`);
   await cancelRunning();
   if (token !== sampleRequest) return false;
-  return job((signal) => sampleInto(obj, signal));
+  const ok = await job(async (signal) => {
+    try {
+      await sampleInto(obj, signal);
+    } catch (e) {
+      const err = e as { name?: string; code?: string };
+      if (signal.aborted || err?.name === "AbortError" || err?.code === "ABORTED") throw e;
+      // A failed load changed nothing: the error says which object failed and what stays.
+      const kept = state.sampleObj === null ? "no sample is loaded" : `the page keeps what it had (the sample loaded last is object ${state.sampleObj})`;
+      throw new Error(`the LM-O sample object ${obj} could not be loaded: ${describe(e).replace("<bytes>", "a sample file")}; ${kept}`);
+    }
+  });
+  // The selector names what is loaded, not a pick that failed or was cancelled (a later pick,
+  // which superseded this one, sets it itself).
+  if (!ok && token === sampleRequest) showLoadedSample();
+  return ok;
+}
+
+/** The selector back on the sample object loaded last, or on none. */
+function showLoadedSample() {
+  const sel = $("object") as HTMLSelectElement;
+  if (state.sampleObj === null) sel.selectedIndex = -1;
+  else sel.value = String(state.sampleObj);
 }
 
 async function fetchText(url: string, signal: AbortSignal): Promise<string> {
@@ -589,17 +676,21 @@ async function sampleInto(obj: number, signal: AbortSignal) {
   const depth = readDepthPng(depthBytes) as Depth;
   const camera = parseCamera(camText, 3);
   const modelsInfo = JSON.parse(infoText);
+  const gtFile = JSON.parse(gtText);
   state.modelsInfo = modelsInfo;
-  state.gtFile = JSON.parse(gtText);
+  state.gtFile = gtFile;
   state.gtUploaded = false;
   state.mesh = mesh;
   state.meshUnitScale = 1;
   ($("model-unit") as HTMLSelectElement).value = "mm";
   state.depth = depth;
+  state.depthIsSample = true;
+  state.sampleSize = { width: depth.width, height: depth.height };
   state.cloud = null;
   state.rgb = rgb;
   state.cameraText = camText;
-  fillForm(camera);
+  state.cameraIsSample = true;
+  fillForm(camera, "sample");
   setImageId(3);
   ($("obj-id") as HTMLInputElement).value = String(obj);
   state.objId = obj;
@@ -614,6 +705,7 @@ async function sampleInto(obj: number, signal: AbortSignal) {
   resetFileInputs(...FILE_INPUTS);
   inputsChanged();
   state.view?.setModel(mesh);
+  state.sampleObj = obj;
   showObservation();
   setStatus("sample loaded");
 }
@@ -738,16 +830,21 @@ function bindFiles() {
     return [id === null ? "Object id unknown: no ground-truth errors until you set it." : `Object ${id}, from the file name.`, dropped].filter(Boolean).join(" ");
   });
   on("depth-file", (b) => {
-    state.depth = readDepthPng(b) as Depth;
+    const depth = readDepthPng(b) as Depth;
+    state.depth = depth;
+    state.depthIsSample = false;
     const dropped = dropObservationExtras("depth");
+    // Intrinsics still the sample's are cleared (another image size) or said (the same one).
+    const cleared = sampleIntrinsicsForDepth(depth);
     inputsChanged();
     showObservation();
-    return dropped;
+    return [dropped, cleared].filter(Boolean).join(" ");
   });
   on("camera-file", (b) => {
     const text = new TextDecoder().decode(b);
-    fillForm(parseCamera(text, imageId()));
+    fillForm(parseCamera(text, imageId()), "file");
     state.cameraText = text;
+    state.cameraIsSample = false;
     inputsChanged();
     showObservation();
   });
@@ -800,8 +897,10 @@ function bindFiles() {
 
 /** The form fields that are not files: intrinsics, image id, object id. */
 function bindFields() {
-  for (const id of ["fx", "fy", "cx", "cy", "depth-scale"])
+  for (const id of INTRINSICS)
     $(id).addEventListener("change", () => {
+      // A typed value is the user's, no longer the sample's (`intrinsicsNote`).
+      state.sampleFields.delete(id);
       // New intrinsics move the back-projected points: the shown pose was for the old ones.
       inputsChanged();
       showObservation();
@@ -844,7 +943,7 @@ function imageChanged() {
       return;
     }
   }
-  if (camera) fillForm(camera);
+  if (camera) fillForm(camera, state.cameraIsSample ? "sample" : "file");
   setImageId(id);
   pickGt();
   inputsChanged();
@@ -950,7 +1049,14 @@ async function main() {
   (window as unknown as { __scoring: () => unknown }).__scoring = () => ({ symmetric: state.symmetric, diameter: state.diameter });
   bindFiles();
   bindFields();
-  $("load-sample").addEventListener("click", () => void loadSample(Number(sel.value)));
+  $("load-sample").addEventListener("click", () => {
+    // Nothing selected (no sample has loaded yet): there is no object to load.
+    if (!sel.value) {
+      $("error-message").textContent = "pick an LM-O object in the selector to load the sample";
+      return;
+    }
+    void loadSample(Number(sel.value));
+  });
   sel.addEventListener("change", () => $("load-sample").click());
   $("run-button").addEventListener("click", () => void runRegistration("run"));
   $("refine").addEventListener("click", () => void runRegistration("refine"));

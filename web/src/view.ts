@@ -347,6 +347,15 @@ export class View {
     this.requestRender();
   }
 
+  /** No observed points: the observation cannot be computed (an intrinsics field is missing
+   * or bad), and the previous one's points must not go on standing for it. */
+  clearObserved() {
+    if (this.observed) this.root.remove(this.observed); // removed only: see setObserved
+    this.observed = null;
+    this.observedInfo = null;
+    this.requestRender();
+  }
+
   private observedInfo: { points: Float32Array; pointSize: number; radius: number } | null = null;
 
   /** For tests: the share of the drawn observed points inside the view frustum, their cube
