@@ -9,7 +9,7 @@ use serde::Serialize;
 use serde_json::Value;
 
 use crate::io::bop::BopDataset;
-use crate::register::cli::{RegisterArgs, TargetSource, run};
+use crate::register::cli::{RegisterArgs, TargetSource, learned_network, run_with};
 use crate::register::{Method, Refine};
 
 /// What to evaluate.
@@ -299,6 +299,8 @@ pub fn eval_bop(
     let start = std::time::Instant::now();
     let mut clock = || start.elapsed().as_secs_f64() * 1e3;
     let mut instances = Vec::with_capacity(todo.len());
+    // Loaded once for every instance.
+    let net = learned_network(cfg.method, cfg.weights.as_deref(), cfg.selection)?;
     for (n, &(scene_id, im_id, obj_id, instance)) in todo.iter().enumerate() {
         let args = RegisterArgs {
             model: ds.model_path(obj_id),
@@ -326,7 +328,7 @@ pub fn eval_bop(
             ransac: cfg.ransac,
             verify: cfg.verify,
         };
-        let inst = match run(&args, &mut clock) {
+        let inst = match run_with(&args, net.as_ref(), &mut clock) {
             Ok(v) => {
                 let g = &v["gt"];
                 let symmetric = g["symmetric"].as_bool().unwrap_or(false);

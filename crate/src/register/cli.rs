@@ -248,6 +248,20 @@ pub fn parse_points(s: &str) -> Result<(usize, usize), String> {
 
 /// Loads, registers and reports. `clock` returns milliseconds (natively from `Instant`).
 pub fn run(args: &RegisterArgs, clock: &mut dyn FnMut() -> f64) -> Result<Value, String> {
+    run_with(args, None, clock)
+}
+
+/// A learned method's network and the weights file it came from ([`load_network`]).
+pub type LoadedNet = (crate::net::Bpnet, PathBuf);
+
+/// [`run`] with the learned method's network already loaded (`net`, as [`load_network`] of
+/// `args`' weights and selection gives it: an evaluation loads it once for all its
+/// instances); `None` loads it here when the method has one.
+pub fn run_with(
+    args: &RegisterArgs,
+    net: Option<&LoadedNet>,
+    clock: &mut dyn FnMut() -> f64,
+) -> Result<Value, String> {
     if args.repeat == 0 {
         return Err("--repeat 0: takes 1 or more registrations".to_owned());
     }
@@ -297,9 +311,13 @@ pub fn run(args: &RegisterArgs, clock: &mut dyn FnMut() -> f64) -> Result<Value,
         ransac: args.ransac,
         verify: args.verify,
     };
-    let net = load_net(args)?;
+    let loaded = match net {
+        Some(_) => None,
+        None => load_net(args)?,
+    };
+    let net = net.or(loaded.as_ref());
     // The network's own preparation (its weights say what it was trained on).
-    let prepare = match &net {
+    let prepare = match net {
         Some((n, _)) => crate::prep::PrepareConfig {
             ablation: args.ablation,
             draws: args.draws.max(1),
@@ -311,7 +329,7 @@ pub fn run(args: &RegisterArgs, clock: &mut dyn FnMut() -> f64) -> Result<Value,
         },
     };
     let device = crate::net::cpu();
-    let net_ref = net.as_ref().map(|(n, _)| super::NetRef {
+    let net_ref = net.map(|(n, _)| super::NetRef {
         net: n,
         device: &device,
         prepare: &prepare,
@@ -335,7 +353,7 @@ pub fn run(args: &RegisterArgs, clock: &mut dyn FnMut() -> f64) -> Result<Value,
     out.insert("method".into(), json!(args.method.name()));
     out.insert("refine".into(), json!(args.refine.map(|r| r.to_string())));
     out.insert("repeat".into(), json!(args.repeat.max(1)));
-    if let Some((_, path)) = &net {
+    if let Some((_, path)) = net {
         out.insert("weights".into(), json!(path.display().to_string()));
     }
     out.insert("voxel_size".into(), json!(r.voxel_size));
@@ -391,9 +409,19 @@ pub fn weights_path(method: Method, weights: Option<&Path>) -> Option<PathBuf> {
 }
 
 /// The network of a learned method, with the path it came from.
-fn load_net(args: &RegisterArgs) -> Result<Option<(crate::net::Bpnet, PathBuf)>, String> {
-    weights_path(args.method, args.weights.as_deref())
-        .map(|path| load_network(Some(&path), args.selection))
+fn load_net(args: &RegisterArgs) -> Result<Option<LoadedNet>, String> {
+    learned_network(args.method, args.weights.as_deref(), args.selection)
+}
+
+/// The network `method` runs ([`weights_path`], [`load_network`]); `None` for the methods
+/// without one.
+pub fn learned_network(
+    method: Method,
+    weights: Option<&Path>,
+    selection: Option<crate::net::Selection>,
+) -> Result<Option<LoadedNet>, String> {
+    weights_path(method, weights)
+        .map(|path| load_network(Some(&path), selection))
         .transpose()
 }
 
@@ -402,7 +430,7 @@ fn load_net(args: &RegisterArgs) -> Result<Option<(crate::net::Bpnet, PathBuf)>,
 pub fn load_network(
     weights: Option<&Path>,
     selection: Option<crate::net::Selection>,
-) -> Result<(crate::net::Bpnet, PathBuf), String> {
+) -> Result<LoadedNet, String> {
     let path = weights.map_or_else(crate::net::weights::default_path, Path::to_path_buf);
     let (mut net, _) = crate::net::weights::load(&path, None, &crate::net::cpu())
         .map_err(|e| format!("{e} (weights {})", path.display()))?;
