@@ -34,6 +34,7 @@ pub mod pipeline;
 pub mod pose_json;
 mod prepare;
 mod refine;
+pub mod search;
 // Reads ../shared/data: native only (wasm32 has no filesystem).
 #[cfg(all(test, not(target_arch = "wasm32")))]
 mod tests;
@@ -41,7 +42,6 @@ mod tests;
 pub use method::{Method, ParseMethodError, RansacMode, Refine, Verify};
 pub use pipeline::{Coarse, HypothesisMatches};
 pub use prepare::{Prepared, prepare, prepare_for};
-pub(crate) use refine::best_refinement;
 pub use refine::{
     LOW_CONFIDENCE, REFINE_ROUNDS, confidence, refine, refine_icp, refine_with_flips,
     supported_confidence, verified_hypothesis,

@@ -157,10 +157,19 @@ export class Registrar {
         onProgress?.({ stage: stages[step], step, steps });
         // An abort from the progress callback itself stops before the stage it announced.
         throwIfAborted(signal);
-        if (guard(() => job.needsAsync())) await guardAsync(() => job.runAsync());
-        else guard(() => job.run());
-        // Let queued events in (a Worker's abort message) before the next stage.
-        if (signal) await yieldToEventLoop();
+        // A stage that refines many ICP starts runs a slice of them per call: between slices
+        // the abort is checked and progress reports how many starts are done.
+        for (;;) {
+          const finished = guard(() => job.needsAsync())
+            ? ((await guardAsync(() => job.runAsync())) as boolean)
+            : guard(() => job.run());
+          // Let queued events in (a Worker's abort message) before the next stage or slice.
+          if (signal) await yieldToEventLoop();
+          if (finished) break;
+          throwIfAborted(signal);
+          const [done, total] = guard(() => job.stageProgress()) ?? [0, 0];
+          onProgress?.({ stage: stages[step], step, steps, done, total });
+        }
       }
       throwIfAborted(signal);
       // The result first: it can still fail (a pose nothing supports), and "done" comes last.

@@ -71,11 +71,17 @@ export interface VisibleMaskOptions {
 export type StageName = "prepare" | "method" | "network" | "verify" | "refine" | "done";
 
 /** A progress event: stages arrive in order, `step` counts from 0 to `steps`; the last event
- * is `{ stage: "done", step: steps }`. */
+ * is `{ stage: "done", step: steps }`. A stage that refines many ICP starts (`method` of
+ * `icp-multistart`, `verify`, `refine: "icp-flips"`) runs in slices of 8 starts; after each
+ * slice but the last, another event of the same stage and step says how far it is. */
 export interface ProgressEvent {
   stage: StageName;
   step: number;
   steps: number;
+  /** Within a stage run in slices: ICP starts refined so far. */
+  done?: number;
+  /** Within a stage run in slices: ICP starts in all. */
+  total?: number;
 }
 
 export type MethodName = "icp" | "icp-plane" | "icp-multistart" | "fgr" | "ransac" | "teaser" | "ppf" | "bpnet" | "dcp" | "prnet" | "idam" | "idam-m";
@@ -114,6 +120,12 @@ export interface RegisterOptions {
    * hypothesis checked against the scene, as PPF checks its candidates), `"view"` (the best
    * view score as it stands) or `"first"` (the network's first pose, the paper's single pass). */
   verify?: "icp" | "view" | "first";
+  /** Where the camera that saw the scene is, in the scene's frame and unit: `"origin"`
+   * (default: the scene is in the camera frame, as `depthToPoints` gives it), `"unknown"` (no
+   * single camera — merged scans, a cloud in a world frame: the scene's normals are oriented
+   * along its surface and the refinement fits the whole model, not its camera-facing side),
+   * or the camera centre `[x, y, z]`. */
+  viewpoint?: "origin" | "unknown" | [number, number, number];
   /** Surface samples when the model is a mesh (default 50 000, as the CLI). */
   modelSamples?: number;
   onProgress?: (e: ProgressEvent) => void;

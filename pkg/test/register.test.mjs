@@ -6,7 +6,7 @@
 import { test } from "node:test";
 import assert from "node:assert/strict";
 import { Registrar, ERROR_CODES } from "realreg";
-import { lmoObject, perturbed, add, isRigid, expectCode, mul, abortAtStage } from "./lmo.mjs";
+import { lmoObject, perturbed, add, isRigid, expectCode, mul, abortAtStage, axisAngle, apply } from "./lmo.mjs";
 
 const o = lmoObject(5);
 const reg = await Registrar.create();
@@ -190,6 +190,67 @@ test("progress events arrive in order; abort stops with an AbortError", async ()
   const p = reg.register(o.mesh, o.points, { method: "bpnet", signal: c2.signal });
   setTimeout(() => c2.abort(), 0);
   await expectCode(p, "ABORTED");
+});
+
+test("stages that refine many ICP starts run in slices: progress counts the starts, an abort stops between slices", async () => {
+  // icp-multistart: 32 start rotations, 8 per slice → after each of the first three slices an
+  // event of the method stage with its count.
+  const events = [];
+  const r = await reg.register(o.mesh, o.points, { method: "icp-multistart", iterations: 32, refine: "none", onProgress: (e) => events.push(e) });
+  assert.ok(isRigid(r.cameraFromModel));
+  assert.deepEqual(events, [
+    { stage: "prepare", step: 0, steps: 2 },
+    { stage: "method", step: 1, steps: 2 },
+    { stage: "method", step: 1, steps: 2, done: 8, total: 32 },
+    { stage: "method", step: 1, steps: 2, done: 16, total: 32 },
+    { stage: "method", step: 1, steps: 2, done: 24, total: 32 },
+    { stage: "done", step: 2, steps: 2 },
+  ]);
+  // An abort after the first slice: the rest of the starts do not run.
+  const c = new AbortController();
+  const seen = [];
+  const aborted = reg.register(o.mesh, o.points, {
+    method: "icp-multistart",
+    signal: c.signal,
+    onProgress: (e) => (seen.push(e.done ?? e.stage), e.done === 8 && c.abort()),
+  });
+  await expectCode(aborted, "ABORTED");
+  assert.deepEqual(seen, ["prepare", "method", 8]);
+  // BPNet's icp-flips refinement: every hypothesis × 4 flips, in slices of 8 (verification,
+  // 8 hypotheses or fewer, is one slice).
+  const flips = [];
+  const f = await reg.register(o.mesh, o.points, { method: "bpnet", refine: "icp-flips", onProgress: (e) => flips.push(e) });
+  assert.ok(isRigid(f.cameraFromModel));
+  const slices = flips.filter((e) => e.done !== undefined);
+  assert.ok(slices.every((e) => e.stage === "refine" && e.total % 4 === 0 && e.done % 8 === 0 && e.done < e.total), JSON.stringify(slices));
+  assert.deepEqual(slices.map((e) => e.done), slices.map((_, k) => 8 * (k + 1)), "one event per slice, in order");
+  assert.equal(slices.length, Math.ceil(slices[0]?.total / 8) - 1 || 0);
+});
+
+test("viewpoint: a scene in another frame registers with its camera centre, or as unknown; bad values are named", async () => {
+  // The LM-O object's points moved into a "world" frame: 90° about x, then (100, −200, 1500) mm.
+  const world = axisAngle([1, 0, 0], 90, [100, -200, 1500]);
+  const pts = new Float32Array(o.points.length);
+  for (let i = 0; i < pts.length; i += 3) pts.set(apply(world, o.points[i], o.points[i + 1], o.points[i + 2]), i);
+  const gt = mul(world, o.gtPose);
+  const icp = { initCameraFromModel: mul(world, start), voxelSize: 6, maxCorrespondenceDistance: 20 };
+  for (const viewpoint of [[100, -200, 1500], "unknown"]) {
+    const r = await reg.refinePose(o.mesh, pts, { ...icp, viewpoint });
+    const a = add(o.mesh.vertices, r.cameraFromModel, gt);
+    assert.ok(a < 0.1 * o.diameter, `viewpoint ${JSON.stringify(viewpoint)}: ADD ${a.toFixed(1)} mm`);
+  }
+  // "origin" is the default: the same pose as not saying it.
+  const plain = await reg.refinePose(o.mesh, o.points, { initCameraFromModel: start, voxelSize: 6, maxCorrespondenceDistance: 20 });
+  const origin = await reg.refinePose(o.mesh, o.points, { initCameraFromModel: start, voxelSize: 6, maxCorrespondenceDistance: 20, viewpoint: "origin" });
+  assert.deepEqual(Array.from(origin.cameraFromModel), Array.from(plain.cameraFromModel));
+  const bad = [
+    ["sky", /viewpoint: invalid value: string "sky", expected "origin", "unknown" or an \[x, y, z\] array of finite numbers/],
+    [[1, 2], /viewpoint: invalid length 2/],
+    [[1, 2, 3, 4], /viewpoint: invalid length 4/],
+    [[1, NaN, 3], /viewpoint: .*not a finite number/],
+    [7, /viewpoint: invalid type/],
+  ];
+  for (const [viewpoint, re] of bad) await expectCode(reg.register(o.mesh, o.points, { method: "icp", viewpoint }), "INVALID_INPUT", re);
 });
 
 test("bad input throws coded Errors (never a wasm trap) and the registrar keeps working", async () => {

@@ -30,6 +30,16 @@ test("trainer: steps in order, returns loadable weights and uses them", async ()
   reg.free();
 });
 
+test("trainer: a registrar without weights refuses to fine-tune unless told to start from scratch", async () => {
+  const none = await Registrar.create({ weights: null });
+  await expectCode(none.trainer({ mesh, iters: 1, ...small }), "INVALID_INPUT", /no weights to fine-tune \(it was created with weights: null\).*fromScratch: true/);
+  assert.equal(none.weights, null, "the refusal loads nothing");
+  const fresh = await none.trainer({ mesh, iters: 1, ...small, fromScratch: true });
+  assert.ok(fresh.weights instanceof Uint8Array && fresh.weights.length > 1000);
+  assert.equal(none.weights?.model, "bpnet", "the new network is used from then on");
+  none.free();
+});
+
 test("trainer: abort between steps; bad options; keeps working", async () => {
   const reg = await Registrar.create();
   const crc = reg.weights.crc32;

@@ -287,6 +287,16 @@ try {
   check(c === "cancelled", `cancel stops the run (${c})`);
   const again = await run("bpnet+icp");
   check(again.status.endsWith("done"), `a run after the cancel works: ${again.status}`);
+  // ICP from 128 start rotations runs in slices: the status counts the starts, and a cancel
+  // in the middle of the stage stops it there (it used to wait for all 128).
+  await page.selectOption('[data-testid="method"]', "icp-multistart");
+  await page.click('[data-testid="run"]');
+  const counting = await waitStatus(/of 128 ICP starts\)$|error$/, 120_000);
+  const t0 = Date.now();
+  await page.click('[data-testid="cancel"]');
+  const mid = await waitStatus(ended);
+  check(/running icp-multistart: method \(\d+ of 128 ICP starts\)/.test(counting) && mid === "cancelled",
+    `multi-start ICP reports its starts ("${counting}") and a cancel mid-stage stops it (${mid}, ${Date.now() - t0} ms)`);
 
   // A failed run leaves no earlier result: fx set to -5 behind the form's back (no change
   // event), so only the run finds it, and names it.

@@ -579,11 +579,14 @@ async function register(kind: "run" | "refine", signal: AbortSignal, since = sta
     const scene = scenePoints();
     const w = await ensureWorker();
     setStatus(`running ${value}`);
-    const onProgress = (e: { stage: string; step: number; steps: number }) => {
-      progress.value = e.step / Math.max(e.steps, 1);
+    const onProgress = (e: { stage: string; step: number; steps: number; done?: number; total?: number }) => {
+      // A stage that refines many ICP starts reports its slices: the bar moves within it.
+      const within = e.done !== undefined && e.total ? e.done / e.total : 0;
+      progress.value = (e.step + within) / Math.max(e.steps, 1);
       // The last event's stage is "done" while the result is still to be shown: the status
       // says "done" only once the job has ended.
-      setStatus(`running ${value}: ${e.stage === "done" ? "finishing" : e.stage}`);
+      const count = e.done !== undefined ? ` (${e.done} of ${e.total} ICP starts)` : "";
+      setStatus(`running ${value}: ${e.stage === "done" ? "finishing" : e.stage}${count}`);
     };
     const t0 = performance.now();
     let r;

@@ -1,5 +1,6 @@
 //! Runs one [`Method`] on prepared clouds.
 
+use super::search::{Best, OnFailure, StartSearch, required};
 use super::{Method, Prepared, RegisterError, RegisterOptions};
 use crate::classical::correspondence::match_features;
 use crate::classical::fgr::{FgrOptions, fgr};
@@ -59,10 +60,7 @@ fn run_method(
             let init = opts.init.unwrap_or_else(|| centroid_alignment(p));
             Ok(icp(&p.model, &p.target, &init, &o)?)
         }
-        Method::IcpMultistart => {
-            let starts = opts.iterations.unwrap_or(MULTISTART_ROTATIONS);
-            multistart_icp(p, starts, opts.viewpoint)
-        }
+        Method::IcpMultistart => multistart_result(multistart_search(p, opts)?.run(p)?, opts),
         Method::Fgr => {
             let (fm, ft) = features(p)?;
             let mut o = FgrOptions {
@@ -171,14 +169,14 @@ fn run_method(
 /// and 30°). ICP's basin on the LM-O frame is about 30–45° (BENCHMARKS.md).
 pub const MULTISTART_ROTATIONS: usize = 128;
 
-/// [`Method::IcpMultistart`]: the model's centroid on the target's, turned by each of `n`
-/// rotations spread over SO(3) ([`super_fibonacci`]), refined by
-/// [`super::refine_icp`]; the best by [`crate::registration::view_score`] at one voxel.
-fn multistart_icp(
+/// [`Method::IcpMultistart`] as a search: the model's centroid on the target's, turned by
+/// each of `opts.iterations` (default [`MULTISTART_ROTATIONS`]) rotations spread over SO(3)
+/// ([`super_fibonacci`]), each to be refined by [`super::refine_icp`]
+/// ([`multistart_result`] keeps the best by [`crate::registration::view_score`] at one voxel).
+pub(super) fn multistart_search(
     p: &Prepared,
-    n: usize,
-    viewpoint: crate::camera::Viewpoint,
-) -> Result<RegistrationResult, RegisterError> {
+    opts: &RegisterOptions,
+) -> Result<StartSearch, RegisterError> {
     let (cm, ct) = match (p.model.centroid(), p.target.centroid()) {
         (Some(m), Some(t)) => (m, t),
         _ => {
@@ -188,12 +186,25 @@ fn multistart_icp(
             });
         }
     };
-    let starts = super_fibonacci(n.max(1)).into_iter().map(|q| {
-        let r = glam::Mat3::from_quat(q);
-        RigidTransform::new(r, ct - r * cm)
-    });
-    let mut r = super::best_refinement(p, starts, viewpoint, "start rotations", "")?;
-    r.iterations = n;
+    let n = opts.iterations.unwrap_or(MULTISTART_ROTATIONS);
+    let starts = super_fibonacci(n.max(1))
+        .into_iter()
+        .map(|q| {
+            let r = glam::Mat3::from_quat(q);
+            RigidTransform::new(r, ct - r * cm)
+        })
+        .collect();
+    StartSearch::new(p, starts, opts.viewpoint, OnFailure::Stop)
+}
+
+/// [`Method::IcpMultistart`]'s result from its search's best; its `iterations` are the
+/// starts.
+pub(super) fn multistart_result(
+    best: Option<Best>,
+    opts: &RegisterOptions,
+) -> Result<RegistrationResult, RegisterError> {
+    let mut r = required(best, "start rotations", "")?;
+    r.iterations = opts.iterations.unwrap_or(MULTISTART_ROTATIONS);
     Ok(r)
 }
 

@@ -7,6 +7,7 @@
 use glam::Vec3;
 
 use super::refine::supported_confidence;
+use super::search::{OnFailure, StartSearch};
 use super::{Method, NetRef, Prepared, RegisterError, RegisterOptions, Registered, dispatch};
 use crate::registration::RegistrationResult;
 use crate::transform::RigidTransform;
@@ -234,23 +235,58 @@ pub fn verify(
     opts: &RegisterOptions,
     coarse: &mut Coarse,
 ) -> Result<(), RegisterError> {
+    let kept = match verify_search(p, opts, coarse) {
+        Some(search) => super::refine::verified(search.run(p)?),
+        None => {
+            super::refine::verify_hypotheses(p, &hypotheses(coarse), opts.verify, opts.viewpoint)?
+        }
+    };
+    keep(p, coarse, kept);
+    Ok(())
+}
+
+/// The coarse pose, then its alternatives: the hypotheses [`verify`] chooses from.
+fn hypotheses(coarse: &Coarse) -> Vec<RigidTransform> {
     let mut poses = Vec::with_capacity(1 + coarse.alternatives.len());
     poses.push(coarse.result.target_from_source);
     poses.extend_from_slice(&coarse.alternatives);
-    let (k, refined) = super::refine::verify_hypotheses(p, &poses, opts.verify, opts.viewpoint)?;
+    poses
+}
+
+/// Makes hypothesis `k` of [`hypotheses`] the coarse result (its refinement, when
+/// verification computed one, kept in [`Coarse::verified`]).
+fn keep(p: &Prepared, coarse: &mut Coarse, (k, refined): (usize, Option<RegistrationResult>)) {
     coarse.verified = refined;
-    if let (Some(i), Some(&chosen)) = (k.checked_sub(1), poses.get(k)) {
-        if let Some(slot) = coarse.alternatives.get_mut(i) {
-            *slot = coarse.result.target_from_source;
-            coarse.result = dispatch::net_result(p, chosen);
-            debug_assert_eq!(coarse.alternative_support.len(), coarse.alternatives.len());
-            if let Some(h) = coarse.alternative_support.get_mut(i) {
-                std::mem::swap(&mut h.matches, &mut coarse.matches);
-                std::mem::swap(&mut h.correspondences, &mut coarse.correspondences);
-            }
-        }
+    let Some(i) = k.checked_sub(1) else {
+        return;
+    };
+    let Some(&chosen) = coarse.alternatives.get(i) else {
+        return;
+    };
+    if let Some(slot) = coarse.alternatives.get_mut(i) {
+        *slot = coarse.result.target_from_source;
     }
-    Ok(())
+    coarse.result = dispatch::net_result(p, chosen);
+    debug_assert_eq!(coarse.alternative_support.len(), coarse.alternatives.len());
+    if let Some(h) = coarse.alternative_support.get_mut(i) {
+        std::mem::swap(&mut h.matches, &mut coarse.matches);
+        std::mem::swap(&mut h.correspondences, &mut coarse.correspondences);
+    }
+}
+
+/// [`verify`] as a search over ICP starts ([`StartSearch`], the npm package's job runs it in
+/// slices) where it is one: [`super::Verify::Icp`] with two or more hypotheses; `None`
+/// otherwise ([`verify`] runs the rest).
+pub fn verify_search(p: &Prepared, opts: &RegisterOptions, coarse: &Coarse) -> Option<StartSearch> {
+    if opts.verify != super::Verify::Icp {
+        return None;
+    }
+    super::refine::verification_search(p, &hypotheses(coarse), opts.viewpoint)
+}
+
+/// [`verify`]'s outcome from a finished [`verify_search`].
+pub fn verify_from_search(p: &Prepared, coarse: &mut Coarse, search: StartSearch) {
+    keep(p, coarse, super::refine::verified(search.finish()));
 }
 
 /// The refinement stage: [`super::refine`] from the coarse pose and its hypotheses when
@@ -275,6 +311,48 @@ pub fn refine(
             )
         })
         .transpose()
+}
+
+/// The refinement as a search over ICP starts ([`StartSearch`], the npm package's job runs it
+/// in slices) where it is one: [`super::Refine::IcpFlips`]; `None` otherwise ([`refine`]).
+pub fn refine_search(
+    p: &Prepared,
+    opts: &RegisterOptions,
+    coarse: &Coarse,
+) -> Result<Option<StartSearch>, RegisterError> {
+    if opts.refine != Some(super::Refine::IcpFlips) {
+        return Ok(None);
+    }
+    let starts =
+        super::refine::flip_starts(p, &coarse.result.target_from_source, &coarse.alternatives);
+    StartSearch::new(p, starts, opts.viewpoint, OnFailure::Stop).map(Some)
+}
+
+/// [`refine`]'s result from a finished [`refine_search`].
+pub fn refine_from_search(search: StartSearch) -> Result<RegistrationResult, RegisterError> {
+    super::refine::flips_result(search.finish())
+}
+
+/// The classical coarse stage as a search over ICP starts ([`StartSearch`], the npm package's
+/// job runs it in slices) for the method that is one, `icp-multistart`; `None` for the others
+/// ([`coarse`]).
+pub fn coarse_search(
+    p: &Prepared,
+    opts: &RegisterOptions,
+) -> Result<Option<StartSearch>, RegisterError> {
+    match opts.method {
+        Method::IcpMultistart => dispatch::multistart_search(p, opts).map(Some),
+        _ => Ok(None),
+    }
+}
+
+/// [`coarse`]'s result from a finished [`coarse_search`].
+pub fn coarse_from_search(
+    opts: &RegisterOptions,
+    search: StartSearch,
+) -> Result<Coarse, RegisterError> {
+    let result = dispatch::multistart_result(search.finish(), opts)?;
+    Ok(Coarse::classical((result, None)))
 }
 
 /// The last stage: the result, with the [`confidence`] of the best pose;

@@ -2,6 +2,7 @@
 //! (the method's hypotheses and the model's principal-axis flips, the best by view score), and
 //! the view score at one voxel that every registration reports.
 
+use super::search::{Best, OnFailure, StartSearch, required};
 use super::{Prepared, Refine, RegisterError, Verify};
 use crate::classical::icp::{IcpError, IcpOptions};
 use crate::registration::RegistrationResult;
@@ -46,13 +47,13 @@ pub fn supported_confidence(
 }
 
 /// The k-d trees over a prepared pair's model and target points.
-struct PairIndex {
+pub(super) struct PairIndex {
     model: crate::knn::KdIndex,
-    target: crate::knn::KdIndex,
+    pub(super) target: crate::knn::KdIndex,
 }
 
 impl PairIndex {
-    fn build(p: &Prepared) -> Result<Self, RegisterError> {
+    pub(super) fn build(p: &Prepared) -> Result<Self, RegisterError> {
         let index = |points: &[glam::Vec3], what| {
             crate::knn::KdIndex::build(points).map_err(|e| RegisterError::Prep {
                 what,
@@ -81,7 +82,7 @@ impl PairIndex {
     }
 
     /// [`crate::registration::view_score`] of `camera_from_model` at one voxel.
-    fn view_score(
+    pub(super) fn view_score(
         &self,
         p: &Prepared,
         camera_from_model: &RigidTransform,
@@ -117,7 +118,7 @@ pub fn refine_icp(
 }
 
 /// [`refine_icp`] with a prebuilt index over `p.target.points`.
-fn refine_icp_with_index(
+pub(super) fn refine_icp_with_index(
     p: &Prepared,
     target_index: &crate::knn::KdIndex,
     start: &RigidTransform,
@@ -141,58 +142,6 @@ fn refine_icp_with_index(
     })?;
     r.iterations = iterations;
     Ok(r)
-}
-
-/// [`refine_icp`] from each of `starts`, the best by [`crate::registration::view_score`] at
-/// one voxel (the k-d trees built once for all starts, the first of equals; a score that is
-/// not a number counts as the lowest); [`RegisterError::Empty`] with `what` / `when` when
-/// there is no start. Serves [`Refine::IcpFlips`] and [`Method::IcpMultistart`].
-pub(crate) fn best_refinement(
-    p: &Prepared,
-    starts: impl IntoIterator<Item = RigidTransform>,
-    viewpoint: crate::camera::Viewpoint,
-    what: &'static str,
-    when: &'static str,
-) -> Result<RegistrationResult, RegisterError> {
-    let indices = PairIndex::build(p)?;
-    let refined = starts
-        .into_iter()
-        .map(|start| refine_icp_with_index(p, &indices.target, &start, viewpoint).map(Some));
-    best_scored(p, &indices, refined, viewpoint)?
-        .map(|b| b.result)
-        .ok_or(RegisterError::Empty { what, when })
-}
-
-/// One refinement and where it stands: its index among the starts and its view score.
-struct Scored {
-    index: usize,
-    score: f32,
-    result: RegistrationResult,
-}
-
-/// The best of `refined` by [`crate::registration::view_score`] at one voxel, the first of
-/// equals; a score that is not a number counts as the lowest. `None` items are passed over
-/// (they keep their index); the first error is returned.
-fn best_scored(
-    p: &Prepared,
-    indices: &PairIndex,
-    refined: impl IntoIterator<Item = Result<Option<RegistrationResult>, RegisterError>>,
-    viewpoint: crate::camera::Viewpoint,
-) -> Result<Option<Scored>, RegisterError> {
-    let mut scored = Vec::new();
-    for (index, r) in refined.into_iter().enumerate() {
-        if let Some(result) = r? {
-            let s = indices.view_score(p, &result.target_from_source, viewpoint);
-            scored.push((s, (index, result)));
-        }
-    }
-    Ok(
-        crate::registration::best_by_score(scored).map(|(_, score, (index, result))| Scored {
-            index,
-            score,
-            result,
-        }),
-    )
 }
 
 /// The index in `poses` of the hypothesis `how` keeps ([`Verify`]): 0 for [`Verify::First`];
@@ -220,27 +169,46 @@ pub(crate) fn verify_hypotheses(
     if how == Verify::First || poses.len() < 2 {
         return Ok((0, None));
     }
+    if how == Verify::Icp {
+        return match verification_search(p, poses, viewpoint) {
+            Some(search) => Ok(verified(search.run(p)?)),
+            None => Ok((0, None)),
+        };
+    }
     // Clouds the trees cannot take leave the first hypothesis, as the method gave it.
     let Ok(indices) = PairIndex::build(p) else {
         return Ok((0, None));
     };
-    if how == Verify::View {
-        let mut best: Option<(f32, usize)> = None;
-        for (k, pose) in poses.iter().enumerate() {
-            let s = indices.view_score(p, pose, viewpoint);
-            if s.is_finite() && best.is_none_or(|(b, _)| s > b) {
-                best = Some((s, k));
-            }
+    let mut best: Option<(f32, usize)> = None;
+    for (k, pose) in poses.iter().enumerate() {
+        let s = indices.view_score(p, pose, viewpoint);
+        if s.is_finite() && best.is_none_or(|(b, _)| s > b) {
+            best = Some((s, k));
         }
-        return Ok((best.map_or(0, |b| b.1), None));
     }
-    // A hypothesis whose ICP fails is passed over (as `None`, keeping the indices).
-    let refined = poses
-        .iter()
-        .map(|pose| Ok(refine_icp_with_index(p, &indices.target, pose, viewpoint).ok()));
-    match best_scored(p, &indices, refined, viewpoint)? {
-        Some(b) if b.score.is_finite() => Ok((b.index, Some(b.result))),
-        _ => Ok((0, None)),
+    Ok((best.map_or(0, |b| b.1), None))
+}
+
+/// [`Verify::Icp`]'s search over `poses` (a hypothesis whose ICP fails is passed over);
+/// `None` with fewer than two poses or clouds the trees cannot take (the first hypothesis
+/// stays, as the method gave it).
+pub(super) fn verification_search(
+    p: &Prepared,
+    poses: &[RigidTransform],
+    viewpoint: crate::camera::Viewpoint,
+) -> Option<StartSearch> {
+    if poses.len() < 2 {
+        return None;
+    }
+    StartSearch::new(p, poses.to_vec(), viewpoint, OnFailure::PassOver).ok()
+}
+
+/// The kept hypothesis's index and its refinement from a verification's best; 0 (and none)
+/// when no hypothesis scored a finite view score.
+pub(super) fn verified(best: Option<Best>) -> (usize, Option<RegistrationResult>) {
+    match best {
+        Some(b) if b.score.is_finite() => (b.index, Some(b.result)),
+        _ => (0, None),
     }
 }
 
@@ -295,12 +263,33 @@ pub fn refine(
 ) -> Result<RegistrationResult, RegisterError> {
     match how {
         Refine::Icp => refine_icp(p, start, viewpoint),
-        Refine::IcpFlips => {
-            let flips = principal_flips(&p.model.points);
-            let starts = std::iter::once(start)
-                .chain(alternatives)
-                .flat_map(|s| flips.iter().map(move |f| *s * *f));
-            best_refinement(p, starts, viewpoint, "model", " for refinement")
-        }
+        Refine::IcpFlips => flips_result(
+            StartSearch::new(
+                p,
+                flip_starts(p, start, alternatives),
+                viewpoint,
+                OnFailure::Stop,
+            )?
+            .run(p)?,
+        ),
     }
+}
+
+/// [`Refine::IcpFlips`]'s starts: `start`, then each of `alternatives`, each turned by the
+/// identity and by the model's [`principal_flips`].
+pub(super) fn flip_starts(
+    p: &Prepared,
+    start: &RigidTransform,
+    alternatives: &[RigidTransform],
+) -> Vec<RigidTransform> {
+    let flips = principal_flips(&p.model.points);
+    std::iter::once(start)
+        .chain(alternatives)
+        .flat_map(|s| flips.iter().map(move |f| *s * *f))
+        .collect()
+}
+
+/// [`Refine::IcpFlips`]'s result from its search's best.
+pub(super) fn flips_result(best: Option<Best>) -> Result<RegistrationResult, RegisterError> {
+    required(best, "model", " for refinement")
 }

@@ -11,6 +11,11 @@
 //!   [`crate::register::pipeline::coarse_from_prediction`]), `verify`
 //!   ([`crate::register::pipeline::verify`]: the hypothesis the scene supports best; left out
 //!   under `verify: "first"`), and `refine` when asked.
+//!
+//! A stage that refines many ICP starts — `icp-multistart`'s method, `verify` under
+//! `verify: "icp"`, `refine: "icp-flips"` — runs a slice of [`SLICE`] starts per call
+//! ([`crate::register::search::StartSearch`]), so the abort is checked between slices too
+//! and [`Job::stage_progress`] says how far the stage is.
 
 use std::rc::Rc;
 
@@ -20,6 +25,7 @@ use super::convert::{Obj, now_ms, result_object};
 use super::engine::Engine;
 use super::error::{Code, WebError, WebResult, register_error};
 use crate::cloud::PointCloud;
+use crate::register::search::{SLICE, StartSearch};
 use crate::register::{Coarse, Prepared, RegisterOptions, pipeline, prepare_for};
 use crate::registration::RegistrationResult;
 
@@ -67,6 +73,8 @@ pub struct Job {
     prepared: Option<Prepared>,
     coarse: Option<Coarse>,
     refined: Option<RegistrationResult>,
+    /// The current stage's search over ICP starts, while it has starts left.
+    search: Option<StartSearch>,
     timings: Timings,
 }
 
@@ -131,6 +139,7 @@ impl Job {
             prepared: None,
             coarse: None,
             refined: None,
+            search: None,
             timings: Timings::default(),
         })
     }
@@ -149,16 +158,18 @@ impl Job {
             && self.engine.backend != super::engine::Backend::Cpu
     }
 
-    /// Runs the next stage synchronously.
-    pub fn run(&mut self) -> WebResult<()> {
-        let stage = self.take_stage()?;
+    /// Runs the next stage synchronously, or one slice of it (a search over ICP starts);
+    /// true when the stage is finished (the next call runs the stage after it).
+    pub fn run(&mut self) -> WebResult<bool> {
+        let stage = self
+            .next_stage()
+            .ok_or_else(|| WebError::new(Code::Internal, "the registration has no stage left"))?;
         let t0 = now_ms();
-        match stage {
-            Stage::Prepare => self.run_prepare()?,
-            Stage::Method => self.run_method()?,
+        let finished = match stage {
+            Stage::Prepare => self.run_prepare().map(|()| true),
+            Stage::Method => self.run_method(),
             Stage::Network => {
                 if self.engine.backend != super::engine::Backend::Cpu {
-                    self.next -= 1;
                     return Err(WebError::new(
                         Code::Internal,
                         "the network stage on WebGPU must run asynchronously (runAsync)",
@@ -166,17 +177,29 @@ impl Job {
                 }
                 #[cfg(feature = "net")]
                 self.run_network_cpu()?;
+                Ok(true)
             }
-            Stage::Verify => self.run_verify()?,
-            Stage::Refine => self.run_refine()?,
+            Stage::Verify => self.run_verify(),
+            Stage::Refine => self.run_refine(),
+        };
+        // A failed stage is over too: the job has nothing left to run.
+        if !matches!(finished, Ok(false)) {
+            self.next += 1;
         }
+        let finished = finished?;
         self.account(stage, now_ms() - t0);
-        Ok(())
+        Ok(finished)
+    }
+
+    /// How far the current stage's search over ICP starts is: (starts refined, starts in
+    /// all); `None` when the stage is not one, or has not begun.
+    pub fn stage_progress(&self) -> Option<(usize, usize)> {
+        self.search.as_ref().map(StartSearch::progress)
     }
 
     /// Runs the next stage, awaiting the readback where there is one.
     #[cfg(feature = "net")]
-    pub async fn run_async(&mut self) -> WebResult<()> {
+    pub async fn run_async(&mut self) -> WebResult<bool> {
         if self.next_stage() != Some(Stage::Network) {
             return self.run();
         }
@@ -197,7 +220,7 @@ impl Job {
             self.take_prediction(d, &p)?;
         }
         self.account(stage, now_ms() - t0);
-        Ok(())
+        Ok(true)
     }
 
     fn take_stage(&mut self) -> WebResult<Stage> {
@@ -232,12 +255,36 @@ impl Job {
         Ok(())
     }
 
-    /// A classical method on the prepared clouds (its FPFH timed with the page's clock).
-    fn run_method(&mut self) -> WebResult<()> {
+    /// A classical method on the prepared clouds (its FPFH timed with the page's clock);
+    /// `icp-multistart` a slice of its starts per call.
+    fn run_method(&mut self) -> WebResult<bool> {
         let p = self.prepared.as_ref().ok_or_else(order)?;
-        let coarse = pipeline::coarse(p, &self.opts, None, &mut now_ms).map_err(register_error)?;
+        if self.search.is_none() {
+            self.search = pipeline::coarse_search(p, &self.opts).map_err(register_error)?;
+            if self.search.is_none() {
+                let coarse =
+                    pipeline::coarse(p, &self.opts, None, &mut now_ms).map_err(register_error)?;
+                self.coarse = Some(coarse);
+                return Ok(true);
+            }
+        }
+        let Some(search) = self.slice()? else {
+            return Ok(false);
+        };
+        let coarse = pipeline::coarse_from_search(&self.opts, search).map_err(register_error)?;
         self.coarse = Some(coarse);
-        Ok(())
+        Ok(true)
+    }
+
+    /// One slice of the current stage's search; the search once it has no start left.
+    fn slice(&mut self) -> WebResult<Option<StartSearch>> {
+        let p = self.prepared.as_ref().ok_or_else(order)?;
+        let search = self.search.as_mut().ok_or_else(order)?;
+        if search.step(p, SLICE).map_err(register_error)? {
+            Ok(self.search.take())
+        } else {
+            Ok(None)
+        }
     }
 
     #[cfg(feature = "net")]
@@ -307,18 +354,43 @@ impl Job {
         Ok(())
     }
 
-    /// The hypothesis of every draw's that [`pipeline::verify`] keeps becomes the coarse pose.
-    fn run_verify(&mut self) -> WebResult<()> {
+    /// The hypothesis of every draw's that [`pipeline::verify`] keeps becomes the coarse pose
+    /// (under `verify: "icp"`, a slice of the hypotheses' refinements per call).
+    fn run_verify(&mut self) -> WebResult<bool> {
+        let p = self.prepared.as_ref().ok_or_else(order)?;
+        if self.search.is_none() {
+            let coarse = self.coarse.as_mut().ok_or_else(order)?;
+            self.search = pipeline::verify_search(p, &self.opts, coarse);
+            if self.search.is_none() {
+                pipeline::verify(p, &self.opts, coarse).map_err(register_error)?;
+                return Ok(true);
+            }
+        }
+        let Some(search) = self.slice()? else {
+            return Ok(false);
+        };
         let p = self.prepared.as_ref().ok_or_else(order)?;
         let coarse = self.coarse.as_mut().ok_or_else(order)?;
-        pipeline::verify(p, &self.opts, coarse).map_err(register_error)
+        pipeline::verify_from_search(p, coarse, search);
+        Ok(true)
     }
 
-    fn run_refine(&mut self) -> WebResult<()> {
+    /// The refinement (under `refine: "icp-flips"`, a slice of its starts per call).
+    fn run_refine(&mut self) -> WebResult<bool> {
         let p = self.prepared.as_ref().ok_or_else(order)?;
         let coarse = self.coarse.as_ref().ok_or_else(order)?;
-        self.refined = pipeline::refine(p, &self.opts, coarse).map_err(register_error)?;
-        Ok(())
+        if self.search.is_none() {
+            self.search = pipeline::refine_search(p, &self.opts, coarse).map_err(register_error)?;
+            if self.search.is_none() {
+                self.refined = pipeline::refine(p, &self.opts, coarse).map_err(register_error)?;
+                return Ok(true);
+            }
+        }
+        let Some(search) = self.slice()? else {
+            return Ok(false);
+        };
+        self.refined = Some(pipeline::refine_from_search(search).map_err(register_error)?);
+        Ok(true)
     }
 
     /// The result object (after the last stage).

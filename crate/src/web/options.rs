@@ -202,6 +202,59 @@ pub struct RegisterOpts {
     /// one ICP takes to the best view score), `"view"` (the best view score as it stands) or
     /// `"first"` (the network's first pose, the paper's single pass).
     pub verify: Option<String>,
+    /// Where the camera that saw the scene is, in the scene's frame (default `"origin"`).
+    pub viewpoint: Option<ViewpointOpt>,
+}
+
+/// The `viewpoint` option: `"origin"` (the default: the scene is in the camera frame, as a
+/// depth capture's points are), `"unknown"` (no single camera — merged scans, a cloud in a
+/// world frame: normals are oriented along the surface, and the refinement fits the whole
+/// model rather than its camera-facing side) or `[x, y, z]`, the camera centre in the
+/// scene's frame and unit.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct ViewpointOpt(pub crate::camera::Viewpoint);
+
+impl<'de> Deserialize<'de> for ViewpointOpt {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        use crate::camera::Viewpoint;
+        use serde::de::{self, Unexpected};
+        struct Visitor;
+        impl<'de> de::Visitor<'de> for Visitor {
+            type Value = ViewpointOpt;
+            fn expecting(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+                f.write_str("\"origin\", \"unknown\" or an [x, y, z] array of finite numbers")
+            }
+            fn visit_str<E: de::Error>(self, s: &str) -> Result<ViewpointOpt, E> {
+                match s {
+                    "origin" => Ok(ViewpointOpt(Viewpoint::Origin)),
+                    "unknown" => Ok(ViewpointOpt(Viewpoint::Unknown)),
+                    _ => Err(E::invalid_value(Unexpected::Str(s), &self)),
+                }
+            }
+            fn visit_seq<A: de::SeqAccess<'de>>(
+                self,
+                mut seq: A,
+            ) -> Result<ViewpointOpt, A::Error> {
+                let mut eye = [0.0f32; 3];
+                for (k, c) in eye.iter_mut().enumerate() {
+                    *c = seq
+                        .next_element::<f64>()?
+                        .ok_or_else(|| de::Error::invalid_length(k, &self))?
+                        as f32;
+                }
+                if seq.next_element::<de::IgnoredAny>()?.is_some() {
+                    return Err(de::Error::invalid_length(4, &self));
+                }
+                if !eye.iter().all(|c| c.is_finite()) {
+                    return Err(de::Error::custom(format!(
+                        "{eye:?} has a coordinate that is not a finite number (as an f32)"
+                    )));
+                }
+                Ok(ViewpointOpt(Viewpoint::At(glam::Vec3::from_array(eye))))
+            }
+        }
+        d.deserialize_any(Visitor)
+    }
 }
 
 /// The most draws of the network input one registration may ask for.

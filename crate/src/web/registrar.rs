@@ -135,7 +135,7 @@ impl WasmRegistrar {
             iterations: o.iterations,
             seed: o.seed.unwrap_or(0),
             init,
-            viewpoint: Default::default(),
+            viewpoint: o.viewpoint.map(|v| v.0).unwrap_or_default(),
             ransac,
             verify,
         };

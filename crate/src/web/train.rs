@@ -123,6 +123,13 @@ impl TrainJob {
                 )));
             }
         }
+        if engine.weights_bytes().is_none() && !o.from_scratch {
+            return Err(WebError::invalid(
+                "this registrar has no weights to fine-tune (it was created with weights: \
+                 null): load weights first (loadWeights), or pass fromScratch: true to train a \
+                 new small network",
+            ));
+        }
         let (trainer, started_from) = match engine.weights_bytes() {
             Some(bytes) if !o.from_scratch => {
                 // Loaded onto the autodiff device from the file (as a checkpoint resumes), so

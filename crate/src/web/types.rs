@@ -38,6 +38,7 @@ export interface RawRegisterOptions {
   draws?: number;
   ransac?: string;
   verify?: string;
+  viewpoint?: "origin" | "unknown" | [number, number, number];
 }
 /** Options of `WasmRegistrar.trainer`. */
 export interface RawTrainOptions {

@@ -46,21 +46,32 @@ impl WasmJob {
             .next_needs_async())
     }
 
-    /// Runs the next stage.
-    pub fn run(&self) -> Result<(), JsValue> {
+    /// Runs the next stage, or one slice of a stage that refines many ICP starts; true when
+    /// the stage is finished.
+    pub fn run(&self) -> Result<bool, JsValue> {
         let mut job = self.state.try_borrow_mut().map_err(|_| busy())?;
         Ok(job.run()?)
     }
 
-    /// Runs the next stage, awaiting its readback.
+    /// Runs the next stage (or slice), awaiting its readback; resolves to whether the stage
+    /// is finished.
     #[wasm_bindgen(js_name = runAsync)]
     pub fn run_async(&self) -> js_sys::Promise {
         let state = self.state.clone();
         wasm_bindgen_futures::future_to_promise(async move {
             let mut job = state.try_borrow_mut().map_err(|_| busy())?;
-            job.run_async().await?;
-            Ok(JsValue::UNDEFINED)
+            Ok(JsValue::from_bool(job.run_async().await?))
         })
+    }
+
+    /// How far the current stage is when it refines many ICP starts: `[refined, total]`;
+    /// `undefined` for the other stages.
+    #[wasm_bindgen(js_name = stageProgress)]
+    pub fn stage_progress(&self) -> Result<Option<Vec<u32>>, JsValue> {
+        let job = self.state.try_borrow().map_err(|_| busy())?;
+        Ok(job
+            .stage_progress()
+            .map(|(done, total)| vec![done as u32, total as u32]))
     }
 
     /// The result (after the last stage).
