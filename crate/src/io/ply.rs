@@ -360,6 +360,27 @@ mod tests {
             );
             assert!(e.message.contains(&format!("found \"{bad}\"")), "{e}");
         }
+        // A row that is not numbers: what the header says the row holds, and the row, rather
+        // than ply-rs's grammar dump.
+        let e = err(&ascii("0 0 0\n1 0 zz\n1 1 0\n0 1 1\n3 0 1 2\n"));
+        assert_eq!(
+            (e.kind, e.location.clone()),
+            (FormatErrorKind::Syntax, Location::Line(12))
+        );
+        assert!(
+            e.message.contains(
+                "vertex 1: expected 3 values, x (float), y (float), z (double); found \"1 0 zz\""
+            ),
+            "{e}"
+        );
+        assert!(!e.message.contains("expected one of"), "{e}");
+        let e = err(&ascii(&format!("{SQUARE}3 0 one 2\n")));
+        assert!(
+            e.message.contains(
+                "face 0: expected 1 value, vertex_indices (a uchar count, then that many int)"
+            ),
+            "{e}"
+        );
         let e = err(&ascii("0 0 0\n1 0 0\n"));
         assert!(
             matches!(

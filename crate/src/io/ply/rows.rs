@@ -70,6 +70,17 @@ impl Body<'_> {
                                 format!("expected finite values for {} {k}, found {v:?}", def.name);
                             return self.cx.err(loc.clone(), K::NonFinite, msg);
                         }
+                        // ply-rs's own text is a dump of its grammar: say what the row
+                        // should hold instead.
+                        if e.to_string().contains("Couldn't parse element line") {
+                            let msg = format!(
+                                "{} {k}: expected {}; found {}",
+                                def.name,
+                                row_layout(def),
+                                show(line.trim())
+                            );
+                            return self.cx.err(loc.clone(), K::Syntax, msg);
+                        }
                         let mut err = crate_err(&self.cx, e, loc.clone());
                         err.message = format!("{} {k}: {}", def.name, err.message);
                         err
@@ -80,6 +91,30 @@ impl Body<'_> {
             each(k, row, &loc)?;
         }
         Ok(())
+    }
+}
+
+/// What an ASCII row of `def` holds, as the header declares it: "3 values, x (float), y
+/// (float), z (float)"; a list property reads "vertex_indices (a uchar count, then that many
+/// int)".
+fn row_layout(def: &ElementDef) -> String {
+    let scalar = |t: &ScalarType| format!("{t:?}").to_ascii_lowercase();
+    let parts: Vec<String> = def
+        .properties
+        .values()
+        .map(|p| match &p.data_type {
+            PropertyType::Scalar(t) => format!("{} ({})", p.name, scalar(t)),
+            PropertyType::List(n, t) => format!(
+                "{} (a {} count, then that many {})",
+                p.name,
+                scalar(n),
+                scalar(t)
+            ),
+        })
+        .collect();
+    match parts.len() {
+        1 => format!("1 value, {}", parts.join("")),
+        n => format!("{n} values, {}", parts.join(", ")),
     }
 }
 
