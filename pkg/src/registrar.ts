@@ -147,7 +147,9 @@ export class Registrar {
     const m = modelCloud(model, modelSamples ?? limits().modelSamples, seed ?? 0);
     const s = cloudOf(scene, "scene");
     const init = initCameraFromModel === undefined ? undefined : f32(initCameraFromModel, "initCameraFromModel", 16);
-    const opts = clean({ ...rest, seed, refine: refine === null ? "none" : refine });
+    // A typed array is as good as [x, y, z] (the core reads plain arrays).
+    const viewpoint = ArrayBuffer.isView(rest.viewpoint) ? Array.from(rest.viewpoint as unknown as ArrayLike<number>) : rest.viewpoint;
+    const opts = clean({ ...rest, seed, refine: refine === null ? "none" : refine, viewpoint });
     const job = guard(() => raw.begin(m.points, m.normals, s.points, s.normals, init, opts as never, kind));
     try {
       const stages = guard(() => job.stages()) as StageName[];
@@ -169,6 +171,8 @@ export class Registrar {
           throwIfAborted(signal);
           const [done, total] = guard(() => job.stageProgress()) ?? [0, 0];
           onProgress?.({ stage: stages[step], step, steps, done, total });
+          // An abort from that callback stops before the next slice.
+          throwIfAborted(signal);
         }
       }
       throwIfAborted(signal);

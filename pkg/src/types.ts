@@ -124,8 +124,8 @@ export interface RegisterOptions {
    * (default: the scene is in the camera frame, as `depthToPoints` gives it), `"unknown"` (no
    * single camera — merged scans, a cloud in a world frame: the scene's normals are oriented
    * along its surface and the refinement fits the whole model, not its camera-facing side),
-   * or the camera centre `[x, y, z]`. */
-  viewpoint?: "origin" | "unknown" | [number, number, number];
+   * or the camera centre `[x, y, z]` (an array or a typed array of 3). */
+  viewpoint?: "origin" | "unknown" | [number, number, number] | Float32Array | Float64Array;
   /** Surface samples when the model is a mesh (default 50 000, as the CLI). */
   modelSamples?: number;
   onProgress?: (e: ProgressEvent) => void;

@@ -234,10 +234,10 @@ test("viewpoint: a scene in another frame registers with its camera centre, or a
   for (let i = 0; i < pts.length; i += 3) pts.set(apply(world, o.points[i], o.points[i + 1], o.points[i + 2]), i);
   const gt = mul(world, o.gtPose);
   const icp = { initCameraFromModel: mul(world, start), voxelSize: 6, maxCorrespondenceDistance: 20 };
-  for (const viewpoint of [[100, -200, 1500], "unknown"]) {
+  for (const viewpoint of [[100, -200, 1500], new Float32Array([100, -200, 1500]), "unknown"]) {
     const r = await reg.refinePose(o.mesh, pts, { ...icp, viewpoint });
     const a = add(o.mesh.vertices, r.cameraFromModel, gt);
-    assert.ok(a < 0.1 * o.diameter, `viewpoint ${JSON.stringify(viewpoint)}: ADD ${a.toFixed(1)} mm`);
+    assert.ok(a < 0.1 * o.diameter, `viewpoint ${viewpoint}: ADD ${a.toFixed(1)} mm`);
   }
   // "origin" is the default: the same pose as not saying it.
   const plain = await reg.refinePose(o.mesh, o.points, { initCameraFromModel: start, voxelSize: 6, maxCorrespondenceDistance: 20 });
@@ -246,8 +246,9 @@ test("viewpoint: a scene in another frame registers with its camera centre, or a
   const bad = [
     ["sky", /viewpoint: invalid value: string "sky", expected "origin", "unknown" or an \[x, y, z\] array of finite numbers/],
     [[1, 2], /viewpoint: invalid length 2/],
-    [[1, 2, 3, 4], /viewpoint: invalid length 4/],
+    [[1, 2, 3, 4, 5], /viewpoint: invalid length 5/],
     [[1, NaN, 3], /viewpoint: .*not a finite number/],
+    [[1, 1e39, 3], /viewpoint: \[1\.0, 1e39, 3\.0\] has a coordinate .*beyond f32's range/],
     [7, /viewpoint: invalid type/],
   ];
   for (const [viewpoint, re] of bad) await expectCode(reg.register(o.mesh, o.points, { method: "icp", viewpoint }), "INVALID_INPUT", re);

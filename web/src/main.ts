@@ -680,6 +680,13 @@ async function sampleInto(obj: number, signal: AbortSignal) {
   const camera = parseCamera(camText, 3);
   const modelsInfo = JSON.parse(infoText);
   const gtFile = JSON.parse(gtText);
+  // The sample has no mask_visib/: the object's visible mask as the BOP toolkit computes it
+  // from the ground truth (a labelling tool would use a segmentation instead). Computed before
+  // the page's state changes, so that a failure leaves the page as it was.
+  const entry = (gtFile?.["3"] as { obj_id: number; cam_R_m2c: number[]; cam_t_m2c: number[] }[] | undefined)?.find((o) => o.obj_id === obj);
+  const mask = entry
+    ? (visibleMask(mesh, depth, { K: camera.K, depthScale: camera.depthScale, cameraFromModel: poseFromBop(entry.cam_R_m2c, entry.cam_t_m2c), delta: 15 }) as Uint8Array)
+    : null;
   state.modelsInfo = modelsInfo;
   state.gtFile = gtFile;
   state.gtUploaded = false;
@@ -698,11 +705,7 @@ async function sampleInto(obj: number, signal: AbortSignal) {
   ($("obj-id") as HTMLInputElement).value = String(obj);
   state.objId = obj;
   pickGt();
-  // The sample has no mask_visib/: the object's visible mask as the BOP toolkit computes it
-  // from the ground truth (a labelling tool would use a segmentation instead).
-  state.mask = state.gt
-    ? (visibleMask(mesh, depth, { K: camera.K, depthScale: camera.depthScale, cameraFromModel: state.gt.cameraFromModel, delta: 15 }) as Uint8Array)
-    : null;
+  state.mask = state.gt ? mask : null;
   state.maskOf = state.gt ? obj : null;
   // The file inputs would still name files the sample has replaced.
   resetFileInputs(...FILE_INPUTS);

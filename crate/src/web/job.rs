@@ -75,6 +75,8 @@ pub struct Job {
     refined: Option<RegistrationResult>,
     /// The current stage's search over ICP starts, while it has starts left.
     search: Option<StartSearch>,
+    /// A stage failed: the job has no result.
+    failed: bool,
     timings: Timings,
 }
 
@@ -140,6 +142,7 @@ impl Job {
             coarse: None,
             refined: None,
             search: None,
+            failed: false,
             timings: Timings::default(),
         })
     }
@@ -176,19 +179,29 @@ impl Job {
                     ));
                 }
                 #[cfg(feature = "net")]
-                self.run_network_cpu()?;
-                Ok(true)
+                let ran = self.run_network_cpu().map(|()| true);
+                #[cfg(not(feature = "net"))]
+                let ran = Ok(true);
+                ran
             }
             Stage::Verify => self.run_verify(),
             Stage::Refine => self.run_refine(),
         };
-        // A failed stage is over too: the job has nothing left to run.
-        if !matches!(finished, Ok(false)) {
-            self.next += 1;
+        match finished {
+            Ok(true) => self.next += 1,
+            Ok(false) => {}
+            Err(_) => self.fail(),
         }
         let finished = finished?;
         self.account(stage, now_ms() - t0);
         Ok(finished)
+    }
+
+    /// A failed stage ends the job: no stage is left, no search, and [`Job::result`] refuses.
+    fn fail(&mut self) {
+        self.failed = true;
+        self.next = self.stages.len();
+        self.search = None;
     }
 
     /// How far the current stage's search over ICP starts is: (starts refined, starts in
@@ -205,6 +218,17 @@ impl Job {
         }
         let stage = self.take_stage()?;
         let t0 = now_ms();
+        if let Err(e) = self.run_network_async().await {
+            self.fail();
+            return Err(e);
+        }
+        self.account(stage, now_ms() - t0);
+        Ok(true)
+    }
+
+    /// Every draw through the network with an asynchronous readback.
+    #[cfg(feature = "net")]
+    async fn run_network_async(&mut self) -> WebResult<()> {
         let net = self.engine.require_net()?;
         pipeline::check_network(self.opts.method, &net).map_err(register_error)?;
         for d in 0..self.draws() {
@@ -219,8 +243,7 @@ impl Job {
                 .map_err(super::error::net_error)?;
             self.take_prediction(d, &p)?;
         }
-        self.account(stage, now_ms() - t0);
-        Ok(true)
+        Ok(())
     }
 
     fn take_stage(&mut self) -> WebResult<Stage> {
@@ -395,6 +418,12 @@ impl Job {
 
     /// The result object (after the last stage).
     pub fn result(&self) -> WebResult<JsValue> {
+        if self.failed {
+            return Err(WebError::new(
+                Code::Internal,
+                "the registration has no result: one of its stages failed",
+            ));
+        }
         if self.next_stage().is_some() {
             return Err(WebError::new(
                 Code::Internal,

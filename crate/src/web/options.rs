@@ -235,19 +235,24 @@ impl<'de> Deserialize<'de> for ViewpointOpt {
                 self,
                 mut seq: A,
             ) -> Result<ViewpointOpt, A::Error> {
-                let mut eye = [0.0f32; 3];
-                for (k, c) in eye.iter_mut().enumerate() {
+                let mut given = [0.0f64; 3];
+                for (k, c) in given.iter_mut().enumerate() {
                     *c = seq
                         .next_element::<f64>()?
-                        .ok_or_else(|| de::Error::invalid_length(k, &self))?
-                        as f32;
+                        .ok_or_else(|| de::Error::invalid_length(k, &self))?;
                 }
-                if seq.next_element::<de::IgnoredAny>()?.is_some() {
-                    return Err(de::Error::invalid_length(4, &self));
+                let mut len = 3;
+                while seq.next_element::<de::IgnoredAny>()?.is_some() {
+                    len += 1;
                 }
+                if len != 3 {
+                    return Err(de::Error::invalid_length(len, &self));
+                }
+                let eye = given.map(|c| c as f32);
                 if !eye.iter().all(|c| c.is_finite()) {
                     return Err(de::Error::custom(format!(
-                        "{eye:?} has a coordinate that is not a finite number (as an f32)"
+                        "{given:?} has a coordinate that is not a finite number (or is beyond \
+                         f32's range)"
                     )));
                 }
                 Ok(ViewpointOpt(Viewpoint::At(glam::Vec3::from_array(eye))))
