@@ -138,23 +138,14 @@ pub enum RansacError {
     BadConfidence(f64),
     #[error("only {found} correspondences, need at least ransac_n = {needed}")]
     TooFewCorrespondences { found: usize, needed: usize },
-    #[error(
-        "RANSAC found no pose: none of its {drawn} hypotheses from {correspondences} \
-         correspondences passed the edge-length and distance checks (the correspondences are \
-         mostly wrong: a view too small, too noisy or too unlike the model for its features)"
-    )]
-    NoHypothesis {
-        drawn: usize,
-        correspondences: usize,
-    },
     #[error(transparent)]
     Knn(#[from] KnnError),
 }
 
 /// Registers `source` to `target` from feature correspondences; the result's transform is
 /// `target_from_source`. `iterations` counts hypotheses drawn; `converged` is true when the
-/// confidence test ended the loop before `max_iterations`. With no valid hypothesis,
-/// [`RansacError::NoHypothesis`] (Open3D returns the identity as if it were a pose).
+/// confidence test ended the loop before `max_iterations`. With no valid hypothesis the
+/// result is the identity with its own statistics.
 pub fn ransac_fpfh(
     source: &PointCloud,
     target: &PointCloud,
@@ -282,18 +273,13 @@ pub fn ransac_correspondences(
             .map(|&(t, fit)| (t, scorer.rank(&t, fit)))
             .reduce(|a, b| if b.1.beats(&a.1) { b } else { a }),
     };
-    match best {
-        Some((t, score)) => Ok(RegistrationResult::from_transform(
-            t,
-            score.stats,
-            converged,
-            itr,
-        )),
-        None => Err(RansacError::NoHypothesis {
-            drawn: itr,
-            correspondences: pairs.len(),
-        }),
-    }
+    Ok(match best {
+        Some((t, score)) => RegistrationResult::from_transform(t, score.stats, converged, itr),
+        None => {
+            let stats = scorer.fitness(&RigidTransform::IDENTITY).stats;
+            RegistrationResult::from_transform(RigidTransform::IDENTITY, stats, false, itr)
+        }
+    })
 }
 
 /// A hypothesis's rank: the [`RansacScoring`]'s key (fitness or view score), then its

@@ -386,8 +386,6 @@ impl Bpnet {
                         low_confidence = inliers < MIN_MATCHES;
                         (pose, inliers)
                     }
-                    // No pose: no triple of candidate matches passed RANSAC's checks (an
-                    // uninformative map): the centroid alignment, flagged, and no hypotheses.
                     Ok([]) | Err(_) => {
                         low_confidence = true;
                         (centroid_alignment(source, target), 0)

@@ -158,8 +158,7 @@ pub fn ransac_pose(
 /// Sequential RANSAC: [`ransac_pose`] on `candidates`, then again on the candidates the
 /// poses found so far do not explain (farther than `inlier_distance` under each), up to
 /// `max` poses, most inliers first; a later pose is kept only with at least `min_inliers`
-/// inliers. The first is [`ransac_pose`]'s own answer (its error when no hypothesis passes
-/// RANSAC's checks: then there is no pose to start the sequence from). A symmetric part or a repeated
+/// inliers. The first is [`ransac_pose`]'s own answer. A symmetric part or a repeated
 /// structure gives a score map with several consistent match sets: each becomes a pose
 /// hypothesis that a verification stage (view score after ICP) can choose from.
 pub fn ransac_hypotheses(

@@ -172,39 +172,3 @@ fn candidates_stay_distinct_best_first() {
     let keys: Vec<f32> = top.iter().map(|(_, s)| s.key).collect();
     assert_eq!(keys, [0.9, 0.6, 0.3], "the full list drops its worst");
 }
-
-#[test]
-fn no_hypothesis_that_passes_the_checks_is_an_error_not_the_identity() {
-    // The target is the source scaled by 3: every triple's edge lengths disagree, so no
-    // hypothesis passes the edge-length check (Open3D would return the identity as a pose).
-    let source: Vec<Vec3> = (0..40)
-        .map(|i| {
-            let a = i as f32 * 0.7;
-            Vec3::new(a.cos(), a.sin(), 0.1 * i as f32)
-        })
-        .collect();
-    let target: Vec<Vec3> = source.iter().map(|p| *p * 3.0).collect();
-    let corres: Vec<(u32, u32)> = (0..40).map(|i| (i, i)).collect();
-    let o = RansacOptions {
-        max_iterations: 500,
-        ..options()
-    };
-    let e = ransac_correspondences(
-        &PointCloud::new(source),
-        &PointCloud::new(target),
-        &corres,
-        &o,
-    )
-    .expect_err("no hypothesis passes the checks");
-    assert!(
-        matches!(
-            e,
-            RansacError::NoHypothesis {
-                drawn: 500,
-                correspondences: 40
-            }
-        ),
-        "{e}"
-    );
-    assert!(e.to_string().starts_with("RANSAC found no pose"), "{e}");
-}
