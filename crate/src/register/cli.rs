@@ -313,7 +313,7 @@ pub fn run_with(
     };
     let loaded = match net {
         Some(_) => None,
-        None => load_net(args)?,
+        None => learned_network(args.method, args.weights.as_deref(), args.selection)?,
     };
     let net = net.or(loaded.as_ref());
     // The network's own preparation (its weights say what it was trained on).
@@ -406,11 +406,6 @@ pub fn weights_path(method: Method, weights: Option<&Path>) -> Option<PathBuf> {
         _ => return None,
     };
     Some(weights.map_or_else(bundled, Path::to_path_buf))
-}
-
-/// The network of a learned method, with the path it came from.
-fn load_net(args: &RegisterArgs) -> Result<Option<LoadedNet>, String> {
-    learned_network(args.method, args.weights.as_deref(), args.selection)
 }
 
 /// The network `method` runs ([`weights_path`], [`load_network`]); `None` for the methods

@@ -7,7 +7,7 @@
 use glam::Vec3;
 
 use super::refine::supported_confidence;
-use super::search::{OnFailure, StartSearch};
+use super::search::StartSearch;
 use super::{Method, NetRef, Prepared, RegisterError, RegisterOptions, Registered, dispatch};
 use crate::registration::RegistrationResult;
 use crate::transform::RigidTransform;
@@ -235,12 +235,8 @@ pub fn verify(
     opts: &RegisterOptions,
     coarse: &mut Coarse,
 ) -> Result<(), RegisterError> {
-    let kept = match verify_search(p, opts, coarse) {
-        Some(search) => super::refine::verified(search.run(p)?),
-        None => {
-            super::refine::verify_hypotheses(p, &hypotheses(coarse), opts.verify, opts.viewpoint)?
-        }
-    };
+    let kept =
+        super::refine::verify_hypotheses(p, &hypotheses(coarse), opts.verify, opts.viewpoint)?;
     keep(p, coarse, kept);
     Ok(())
 }
@@ -323,9 +319,13 @@ pub fn refine_search(
     if opts.refine != Some(super::Refine::IcpFlips) {
         return Ok(None);
     }
-    let starts =
-        super::refine::flip_starts(p, &coarse.result.target_from_source, &coarse.alternatives);
-    StartSearch::new(p, starts, opts.viewpoint, OnFailure::Stop).map(Some)
+    super::refine::flips_search(
+        p,
+        &coarse.result.target_from_source,
+        &coarse.alternatives,
+        opts.viewpoint,
+    )
+    .map(Some)
 }
 
 /// [`refine`]'s result from a finished [`refine_search`].

@@ -263,30 +263,24 @@ pub fn refine(
 ) -> Result<RegistrationResult, RegisterError> {
     match how {
         Refine::Icp => refine_icp(p, start, viewpoint),
-        Refine::IcpFlips => flips_result(
-            StartSearch::new(
-                p,
-                flip_starts(p, start, alternatives),
-                viewpoint,
-                OnFailure::Stop,
-            )?
-            .run(p)?,
-        ),
+        Refine::IcpFlips => flips_result(flips_search(p, start, alternatives, viewpoint)?.run(p)?),
     }
 }
 
-/// [`Refine::IcpFlips`]'s starts: `start`, then each of `alternatives`, each turned by the
-/// identity and by the model's [`principal_flips`].
-pub(super) fn flip_starts(
+/// [`Refine::IcpFlips`] as a search: from `start`, then each of `alternatives`, each turned
+/// by the identity and by the model's [`principal_flips`].
+pub(super) fn flips_search(
     p: &Prepared,
     start: &RigidTransform,
     alternatives: &[RigidTransform],
-) -> Vec<RigidTransform> {
+    viewpoint: crate::camera::Viewpoint,
+) -> Result<StartSearch, RegisterError> {
     let flips = principal_flips(&p.model.points);
-    std::iter::once(start)
+    let starts = std::iter::once(start)
         .chain(alternatives)
         .flat_map(|s| flips.iter().map(move |f| *s * *f))
-        .collect()
+        .collect();
+    StartSearch::new(p, starts, viewpoint, OnFailure::Stop)
 }
 
 /// [`Refine::IcpFlips`]'s result from its search's best.

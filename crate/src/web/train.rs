@@ -86,6 +86,18 @@ impl TrainJob {
                 "fine-tuning renders the mesh: it needs triangles (a point cloud cannot be rendered)",
             ));
         }
+        // The weights file it starts from; none from scratch.
+        let start = match (o.from_scratch, engine.weights_bytes()) {
+            (true, _) => None,
+            (false, Some(bytes)) => Some(bytes),
+            (false, None) => {
+                return Err(WebError::invalid(
+                    "this registrar has no weights to fine-tune (it was created with weights: \
+                     null): load weights first (loadWeights), or pass fromScratch: true to \
+                     train a new small network",
+                ));
+            }
+        };
         let d = PairConfig::default();
         // The pairs the loaded network was trained on (its input section), so fine-tuning
         // continues its recipe: point counts, voxel, and the label distance scaled with it.
@@ -123,15 +135,8 @@ impl TrainJob {
                 )));
             }
         }
-        if engine.weights_bytes().is_none() && !o.from_scratch {
-            return Err(WebError::invalid(
-                "this registrar has no weights to fine-tune (it was created with weights: \
-                 null): load weights first (loadWeights), or pass fromScratch: true to train a \
-                 new small network",
-            ));
-        }
-        let (trainer, started_from) = match engine.weights_bytes() {
-            Some(bytes) if !o.from_scratch => {
+        let (trainer, started_from) = match start {
+            Some(bytes) => {
                 // Loaded onto the autodiff device from the file (as a checkpoint resumes), so
                 // the parameters are tracked leaves.
                 let (net, header) = weights::from_bytes(&bytes, None, &device)
@@ -144,7 +149,7 @@ impl TrainJob {
                     ),
                 )
             }
-            _ => (
+            None => (
                 Trainer::new(&BpnetConfig::small(), optim, &device).map_err(train_error)?,
                 "fresh small network".to_owned(),
             ),

@@ -7,7 +7,7 @@ use clap::{Args, Subcommand};
 use realreg::evaluate::bop::{BopEvalConfig, bop_csv, bop_table, eval_bop};
 use realreg::evaluate::pairs::{PairEval, eval_pairs, table_header, table_row};
 use realreg::net::Bpnet;
-use realreg::register::cli::load_network;
+use realreg::register::cli::learned_network;
 use realreg::register::{Method, NetRef, Refine, RegisterOptions};
 use realreg::synth::{
     Corpus, ModelNetConfig, ModelNetGenerator, PairConfig, PairGenerator, RotationRange, Split,
@@ -118,10 +118,7 @@ impl MethodArgs {
 
     /// The network of a learned method and its weights file.
     fn load_net(&self) -> Result<Option<(Bpnet, PathBuf)>, String> {
-        match realreg::register::cli::weights_path(self.method()?, self.weights.as_deref()) {
-            Some(path) => Ok(Some(load_network(Some(&path), self.selection()?)?)),
-            None => Ok(None),
-        }
+        learned_network(self.method()?, self.weights.as_deref(), self.selection()?)
     }
 
     fn label(&self) -> String {
